@@ -1,0 +1,149 @@
+"""The paper's PID controller of the turntable torque (eqs. 19-22).
+
+In the paper's form (eq. 21, read with the state of eq. 9)::
+
+    U = K_p·(Ω − ω_b) + K_i·∫(Ω − ω_r)dτ + K_d·(ω_r − ω_b)
+
+The proportional term acts on the bit-speed error, the integral on the
+turntable-speed error and the "derivative" term on the twist rate
+``d(θ_r − θ_b)/dt = ω_r − ω_b``.  Defaults ``K_p=15, K_i=35, K_d=12`` and
+``Ω=12 rad/s`` are eq. 22.
+
+Options PID users expect, all off by default so the paper's case is
+reproduced as published:
+
+* ``u_min_nm`` / ``u_max_nm``: output limits [N·m];
+* ``anti_windup``: ``"none"``, ``"back_calculation"`` (tracking time
+  ``tracking_time_s``) or ``"conditional"`` (integration stops while the
+  output is saturated and the error would drive it further);
+* ``derivative_filter_s``: time constant of a first-order low-pass on the
+  derivative term [s] (0 = unfiltered);
+* :meth:`PID.reset`.
+
+The controller is discrete: :meth:`PID.update` is called once per sample
+with the sample's time stamp; the integral uses the left-rectangle rule
+(the error of a sample is held until the next one, as a zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from drillstring_sim.errors import ParameterError
+
+ANTI_WINDUP_MODES = ("none", "back_calculation", "conditional")
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Validated PID configuration (units in the names: SI)."""
+
+    K_p: float = 15.0  # N·m·s/rad
+    K_i: float = 35.0  # N·m/rad
+    K_d: float = 12.0  # N·m·s/rad
+    setpoint_rad_s: float = 12.0  # Ω, the desired bit speed
+    u_min_nm: float = -math.inf
+    u_max_nm: float = math.inf
+    anti_windup: str = "none"
+    tracking_time_s: float = 1.0
+    derivative_filter_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "anti_windup":
+                if value not in ANTI_WINDUP_MODES:
+                    raise ParameterError(
+                        f"parameter anti_windup={value!r}: expected one of {', '.join(ANTI_WINDUP_MODES)}"
+                    )
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+                raise ParameterError(f"parameter {f.name}={value!r}: expected a number")
+            object.__setattr__(self, f.name, float(value))
+        for name in ("K_p", "K_i", "K_d", "setpoint_rad_s", "tracking_time_s", "derivative_filter_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be finite")
+        for name in ("K_p", "K_i", "K_d", "derivative_filter_s"):
+            if getattr(self, name) < 0:
+                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be >= 0")
+        if self.tracking_time_s <= 0:
+            raise ParameterError(f"parameter tracking_time_s={self.tracking_time_s!r}: must be > 0 s")
+        if not self.u_min_nm < self.u_max_nm:
+            raise ParameterError(
+                f"parameter u_min_nm={self.u_min_nm!r}: must be below u_max_nm={self.u_max_nm!r}"
+            )
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_mapping(cls, values, *, base: "PIDGains | None" = None) -> "PIDGains":
+        unknown = sorted(set(values) - set(cls.names()))
+        if unknown:
+            raise ParameterError(f"unknown PID parameter {unknown[0]!r} (known: {', '.join(cls.names())})")
+        return replace(base if base is not None else cls(), **dict(values))
+
+
+class PID:
+    """Discrete PID of eq. 21 with optional limits, anti-windup and filter.
+
+    >>> pid = PID()
+    >>> pid.update(0.0, omega_r=0.0, omega_b=0.0)
+    180.0
+    """
+
+    def __init__(self, gains: PIDGains | None = None, **kwargs) -> None:
+        self.gains = PIDGains.from_mapping(kwargs, base=gains) if kwargs else (gains or PIDGains())
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the integral, the filter state and the last sample."""
+        self.integral_nm = 0.0  # K_i·∫e dτ, in N·m
+        self._t_prev: float | None = None
+        self._e_i_prev = 0.0
+        self._sat_prev = 0.0  # u_sat − u of the last sample (back-calculation)
+        self._d_filtered: float | None = None
+        self.output_nm = 0.0
+        self.saturated = False
+
+    def set_gains(self, gains: PIDGains) -> None:
+        """Change gains at run time (bumpless: the integral term is kept)."""
+        self.gains = gains
+
+    def update(self, t: float, omega_r: float, omega_b: float) -> float:
+        """Torque command [N·m] for the sample at time ``t`` [s]."""
+        g = self.gains
+        if self._t_prev is not None:
+            dt = t - self._t_prev
+            if dt > 0.0:
+                rate = g.K_i * self._e_i_prev
+                if g.anti_windup == "back_calculation":
+                    rate += self._sat_prev / g.tracking_time_s
+                elif g.anti_windup == "conditional" and self.saturated and rate * self._sat_prev < 0.0:
+                    rate = 0.0
+                self.integral_nm += rate * dt
+        else:
+            dt = 0.0
+        self._t_prev = t
+        e_p = g.setpoint_rad_s - omega_b
+        e_i = g.setpoint_rad_s - omega_r
+        d = g.K_d * (omega_r - omega_b)
+        if g.derivative_filter_s > 0.0:
+            if self._d_filtered is None:
+                self._d_filtered = d
+            else:
+                self._d_filtered += dt / (g.derivative_filter_s + dt) * (d - self._d_filtered)
+            d = self._d_filtered
+        u = g.K_p * e_p + self.integral_nm + d
+        u_sat = min(max(u, g.u_min_nm), g.u_max_nm)
+        self._e_i_prev = e_i
+        self._sat_prev = u_sat - u
+        self.saturated = u_sat != u
+        self.output_nm = u_sat
+        return u_sat
+
+    def __call__(self, t: float, y) -> float:
+        """Controller protocol: ``y`` has attributes ``omega_r`` and ``omega_b``."""
+        return self.update(t, y.omega_r, y.omega_b)

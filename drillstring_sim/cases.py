@@ -1,0 +1,191 @@
+"""Named cases: ROS 2 parameter files in ``config/`` read without ROS.
+
+A case file is an ordinary ROS parameter file (``--ros-args --params-file``)
+with one section per node::
+
+    /drillstring/plant:            # plant node: model + drive/clock settings
+      ros__parameters: {J_r: 2122.0, ..., drive_mode: torque, torque_nm: 10000.0}
+    /drillstring/pid:              # PID node: gains (only when the case uses it)
+      ros__parameters: {K_p: 15.0, K_i: 35.0, K_d: 12.0, setpoint_rad_s: 12.0}
+    /drillstring/run:              # read by the `drillstring` CLI only (no node has this name)
+      ros__parameters: {duration_s: 150.0, controller: pid, description: "..."}
+
+Anything a section leaves out takes the default (paper Table 1, see
+``config/paper_table1.yaml``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from drillstring_pid.pid import PIDGains
+from drillstring_sim.errors import ConfigError, ParameterError
+from drillstring_sim.parameters import PlantParameters
+from drillstring_sim.plant_settings import PlantSettings
+
+NAMESPACE = "/drillstring"
+PLANT, PID_SECTION, RUN = "plant", "pid", "run"
+CONTROLLERS = ("none", "pid")
+RUN_KEYS = ("duration_s", "controller", "description")
+#: ROS parameters every node accepts; ignored by the core.
+ROS_KEYS = ("use_sim_time",)
+
+
+def config_dir() -> Path:
+    """Directory of the case files: $DRILLSTRING_CONFIG_DIR, the source tree, or the ROS share dir."""
+    env = os.environ.get("DRILLSTRING_CONFIG_DIR")
+    if env:
+        return Path(env)
+    source = Path(__file__).resolve().parents[1] / "config"
+    if source.is_dir():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("drillstring")) / "config"
+    except Exception:  # noqa: BLE001 - not a ROS install: fall through
+        import sys
+
+        return Path(sys.prefix) / "share" / "drillstring" / "config"
+
+
+def case_names() -> list[str]:
+    return sorted(p.stem for p in config_dir().glob("*.yaml"))
+
+
+@dataclass(frozen=True)
+class Case:
+    """A resolved case: validated plant parameters and settings plus raw sections."""
+
+    name: str
+    path: Path | None
+    plant: PlantParameters
+    settings: PlantSettings
+    pid: PIDGains
+    controller: str = "none"
+    duration_s: float = 100.0
+    description: str = ""
+    sections: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def section(self, name: str) -> dict[str, Any]:
+        return dict(self.sections.get(name, {}))
+
+
+def resolve_path(case: str | os.PathLike) -> Path:
+    """A case name (``fig12``) or a path to a YAML file."""
+    text = os.fspath(case)
+    p = Path(text)
+    if p.suffix in (".yaml", ".yml") or os.sep in text:
+        if not p.is_file():
+            raise ConfigError(f"case file {text!r} not found")
+        return p
+    candidate = config_dir() / f"{text}.yaml"
+    if not candidate.is_file():
+        raise ConfigError(f"unknown case {text!r} (known: {', '.join(case_names())})")
+    return candidate
+
+
+def read_sections(path: Path) -> dict[str, dict[str, Any]]:
+    """Sections of a ROS parameter file, keyed by node name without namespace."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read {path}: {exc.strerror}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a mapping of node names to 'ros__parameters'")
+    sections: dict[str, dict[str, Any]] = {}
+    for node, body in doc.items():
+        node_name = str(node)
+        if node_name.startswith(NAMESPACE + "/"):
+            node_name = node_name[len(NAMESPACE) + 1:]
+        elif node_name.startswith("/"):
+            raise ConfigError(f"{path}: section {node!r} is not under {NAMESPACE}/")
+        if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(
+                body["ros__parameters"], dict):
+            raise ConfigError(f"{path}: section {node!r} must contain only a 'ros__parameters' mapping")
+        sections[node_name] = dict(body["ros__parameters"])
+    return sections
+
+
+def _owner(name: str) -> str:
+    if name in PlantParameters.names() or name in PlantSettings.names():
+        return PLANT
+    if name in PIDGains.names():
+        return PID_SECTION
+    if name in RUN_KEYS:
+        return RUN
+    raise ParameterError(f"unknown parameter {name!r} in --set (use SECTION.NAME for other nodes)")
+
+
+def parse_set(items: list[str] | None) -> dict[str, dict[str, Any]]:
+    """``["K_i=10", "plant.W_ob=9e4"]`` → ``{"pid": {"K_i": 10}, "plant": {"W_ob": 90000.0}}``."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items or []:
+        name, sep, raw = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ParameterError(f"--set {item!r}: expected NAME=VALUE")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError:
+            value = raw
+        if value is None:
+            raise ParameterError(f"--set {item!r}: missing value")
+        section, dot, key = name.rpartition(".")
+        if not dot:
+            section, key = _owner(name), name
+        out.setdefault(section, {})[key] = value
+    return out
+
+
+def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None = None) -> Case:
+    plant_values = {k: v for k, v in sections.get(PLANT, {}).items() if k not in ROS_KEYS}
+    model_names, setting_names = set(PlantParameters.names()), set(PlantSettings.names())
+    unknown = sorted(set(plant_values) - model_names - setting_names)
+    if unknown:
+        raise ParameterError(f"unknown plant parameter {unknown[0]!r}")
+    where = f"{path}: " if path else ""
+    try:
+        plant = PlantParameters.from_mapping({k: v for k, v in plant_values.items() if k in model_names})
+        settings = PlantSettings.from_mapping({k: v for k, v in plant_values.items() if k in setting_names})
+        pid = PIDGains.from_mapping({k: v for k, v in sections.get(PID_SECTION, {}).items()
+                                     if k not in ROS_KEYS})
+    except ParameterError as exc:
+        raise ParameterError(f"{where}{exc}") from None
+    run = sections.get(RUN, {})
+    unknown = sorted(set(run) - set(RUN_KEYS))
+    if unknown:
+        raise ParameterError(f"{where}unknown run setting {unknown[0]!r} (known: {', '.join(RUN_KEYS)})")
+    controller = run.get("controller", "none")
+    if controller not in CONTROLLERS:
+        raise ParameterError(f"{where}controller={controller!r}: expected one of {', '.join(CONTROLLERS)}")
+    duration = run.get("duration_s", 100.0)
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (
+            math.isfinite(duration) and duration > 0):
+        raise ParameterError(f"{where}duration_s={duration!r}: must be a number > 0 s")
+    return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=controller,
+                duration_s=float(duration), description=str(run.get("description", "")),
+                sections=sections)
+
+
+def load_case(case: str | os.PathLike, overrides: dict[str, dict[str, Any]] | None = None) -> Case:
+    """Load a named case or YAML file, with ``overrides`` from :func:`parse_set` on top."""
+    path = resolve_path(case)
+    sections = read_sections(path)
+    for section, values in (overrides or {}).items():
+        sections.setdefault(section, {}).update(values)
+    return build_case(path.stem, sections, path)

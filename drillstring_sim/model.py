@@ -1,0 +1,108 @@
+"""Equations of motion of the 2-DOF torsional model (paper eqs. 1, 8, 10, 13-15).
+
+State ``x = (θ_r, ω_r, θ_b, ω_b)`` in rad and rad/s (eq. 9).  The turntable
+is driven either by a motor torque ``T_m`` [N·m] (``drive_mode="torque"``) or
+by a prescribed velocity ``ω_r`` [rad/s] (``drive_mode="velocity"``, the
+paper's §3.2 study); in the latter case ``T_m`` is the torque that holds the
+velocity.  The bit is in one of two phases: *stick* (``ω_b = 0``, friction
+balances the driving torque) or *slip* in a direction ``±1``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from drillstring_sim.friction import slip_friction
+from drillstring_sim.parameters import PlantParameters
+
+DRIVE_MODES = ("torque", "velocity")
+
+
+def driving_torque(theta_r: float, omega_r: float, theta_b: float, omega_b: float,
+                   p: PlantParameters) -> float:
+    """Torque the string applies at the bit, T_eb (eq. 15) [N·m]."""
+    return p.c * (omega_r - omega_b) + p.k * (theta_r - theta_b) - p.c_b * omega_b
+
+
+def holding_torque(theta_r: float, omega_r: float, theta_b: float, omega_b: float,
+                   p: PlantParameters) -> float:
+    """Motor torque that keeps ω_r constant (eq. 1 with dω_r/dt = 0) [N·m]."""
+    return p.c * (omega_r - omega_b) + p.k * (theta_r - theta_b) + p.c_r * omega_r
+
+
+def make_rhs(p: PlantParameters, drive_mode: str, u: float, stuck: bool, direction: float):
+    """Right-hand side ``f(θ_r, ω_r, θ_b, ω_b) -> derivatives`` for one smooth phase.
+
+    ``u`` is the motor torque [N·m] in torque mode (ignored in velocity mode,
+    where ω_r is held constant).  Within a phase the function is smooth, so a
+    Runge-Kutta step across it is accurate; phase changes are events located
+    by the integrator.
+    """
+    c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
+    inv_Jr, inv_Jb = 1.0 / p.J_r, 1.0 / p.J_b
+    torque = drive_mode == "torque"
+    if stuck:
+        if torque:
+            def rhs(tr, wr, tb, wb):
+                return wr, (u - (c + c_r) * wr - k * (tr - tb)) * inv_Jr, 0.0, 0.0
+        else:
+            def rhs(tr, wr, tb, wb):
+                return wr, 0.0, 0.0, 0.0
+        return rhs
+    RW = p.R_b * p.W_ob
+    s_cb = direction * RW * p.mu_cb
+    s_db = direction * RW * (p.mu_sb - p.mu_cb)
+    decay = direction * p.gamma / p.v_f
+    exp = math.exp
+    if torque:
+        def rhs(tr, wr, tb, wb):
+            t_s = c * (wr - wb) + k * (tr - tb)
+            return (wr, (u - t_s - c_r * wr) * inv_Jr, wb,
+                    (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb)
+    else:
+        def rhs(tr, wr, tb, wb):
+            t_s = c * (wr - wb) + k * (tr - tb)
+            return wr, 0.0, wb, (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb
+    return rhs
+
+
+class PlantOutputs(NamedTuple):
+    """Every quantity the paper plots, at one instant (SI units).
+
+    ``T_m`` is the motor torque in force at ``t`` (in torque mode the command
+    held since the last control period; in velocity mode the torque that holds
+    the prescribed velocity).
+    """
+
+    t: float
+    theta_r: float
+    omega_r: float
+    theta_b: float
+    omega_b: float
+    alpha_b: float
+    T_m: float
+    T_eb: float
+    T_fb: float
+    stuck: bool
+
+    @property
+    def theta_br(self) -> float:
+        """Relative angle θ_b − θ_r (eq. 14) [rad]."""
+        return self.theta_b - self.theta_r
+
+    @property
+    def omega_br(self) -> float:
+        """Relative velocity ω_b − ω_r (eq. 14) [rad/s]."""
+        return self.omega_b - self.omega_r
+
+
+def outputs(t: float, x: tuple[float, float, float, float], stuck: bool, direction: float,
+            u: float, p: PlantParameters, drive_mode: str) -> PlantOutputs:
+    """Derived quantities (eqs. 13, 15, 3) of state ``x`` under input ``u``."""
+    tr, wr, tb, wb = x
+    T_eb = driving_torque(tr, wr, tb, wb, p)
+    T_fb = T_eb if stuck else slip_friction(wb, direction, p)
+    alpha_b = 0.0 if stuck else (T_eb - T_fb) / p.J_b
+    T_m = u if drive_mode == "torque" else holding_torque(tr, wr, tb, wb, p)
+    return PlantOutputs(t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck)

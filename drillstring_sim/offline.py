@@ -1,0 +1,28 @@
+"""Run a :class:`~drillstring_sim.cases.Case` offline on the core (no ROS)."""
+
+from __future__ import annotations
+
+from drillstring_pid.pid import PID
+from drillstring_sim.cases import Case
+from drillstring_sim.metrics import summarize
+from drillstring_sim.simulation import SimulationResult, simulate
+
+
+def make_controller(case: Case):
+    """The case's controller as a ``(t, y) -> u`` callable, or ``None`` for open loop."""
+    return PID(case.pid) if case.controller == "pid" else None
+
+
+def simulate_case(case: Case, duration_s: float | None = None) -> SimulationResult:
+    """Simulate ``case`` at its control rate ``rate_hz`` for its (or the given) duration."""
+    s = case.settings
+    return simulate(case.plant, case.duration_s if duration_s is None else duration_s,
+                    drive_mode=s.drive_mode, command=s.open_loop_command,
+                    controller=make_controller(case), dt=s.period_s, max_step=s.max_step_s)
+
+
+def case_metrics(case: Case, result: SimulationResult) -> dict:
+    """:func:`~drillstring_sim.metrics.summarize` of a result, with the PID setpoint when used."""
+    setpoint = case.pid.setpoint_rad_s if case.controller == "pid" else None
+    return summarize(result.t, result.omega_r, result.omega_b, result.theta_br, result.omega_br,
+                     result.stuck, setpoint_rad_s=setpoint)

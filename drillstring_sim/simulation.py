@@ -1,0 +1,113 @@
+"""Offline runs: open loop (constant torque or velocity) or with a controller.
+
+:func:`simulate` returns a :class:`SimulationResult` holding one row per
+control period, with the columns of the CSV format
+``t, theta_r, omega_r, theta_b, omega_b, alpha_b, T_m, T_eb, T_fb, stuck``.
+The same :func:`drillstring_sim.integrator.advance` drives the plant node,
+so an offline closed loop at a control rate equals the lockstep node run at
+that rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from drillstring_sim.errors import ParameterError
+from drillstring_sim.integrator import advance, classify
+from drillstring_sim.model import DRIVE_MODES, PlantOutputs, outputs
+from drillstring_sim.parameters import PlantParameters
+
+COLUMNS = ("t", "theta_r", "omega_r", "theta_b", "omega_b", "alpha_b", "T_m", "T_eb", "T_fb", "stuck")
+UNITS = {"t": "s", "theta_r": "rad", "omega_r": "rad/s", "theta_b": "rad", "omega_b": "rad/s",
+         "alpha_b": "rad/s^2", "T_m": "N*m", "T_eb": "N*m", "T_fb": "N*m", "stuck": "1"}
+
+#: A controller maps (t [s], measured outputs) to the command [N·m or rad/s].
+Controller = Callable[[float, PlantOutputs], float]
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run (numpy arrays, SI units) plus its phase events."""
+
+    t: np.ndarray
+    theta_r: np.ndarray
+    omega_r: np.ndarray
+    theta_b: np.ndarray
+    omega_b: np.ndarray
+    alpha_b: np.ndarray
+    T_m: np.ndarray
+    T_eb: np.ndarray
+    T_fb: np.ndarray
+    stuck: np.ndarray
+    events: list = field(default_factory=list)
+    params: PlantParameters | None = None
+
+    @property
+    def theta_br(self) -> np.ndarray:
+        return self.theta_b - self.theta_r
+
+    @property
+    def omega_br(self) -> np.ndarray:
+        return self.omega_b - self.omega_r
+
+    def column(self, name: str) -> np.ndarray:
+        return getattr(self, name)
+
+    def as_array(self) -> np.ndarray:
+        """All CSV columns as one (n, 10) float array."""
+        return np.column_stack([np.asarray(getattr(self, c), dtype=float) for c in COLUMNS])
+
+    def to_csv(self, path) -> None:
+        header = ",".join(COLUMNS)
+        np.savetxt(path, self.as_array(), delimiter=",", header=header, comments="",
+                   fmt=["%.6f"] + ["%.10g"] * 8 + ["%d"])
+
+
+def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "torque",
+             command: float = 0.0, controller: Controller | None = None, dt: float = 0.01,
+             max_step: float | None = None, x0=(0.0, 0.0, 0.0, 0.0)) -> SimulationResult:
+    """Run the model for ``duration_s`` seconds with output/control period ``dt``.
+
+    Open loop: ``command`` is the constant motor torque [N·m] (torque mode) or
+    turntable velocity [rad/s] (velocity mode).  Closed loop: ``controller``
+    is called once per period with the outputs at the start of the period and
+    its result is held for the period (zero-order hold).  ``max_step`` bounds
+    the RK4 sub-step (default ``dt``).
+    """
+    if drive_mode not in DRIVE_MODES:
+        raise ParameterError(f"drive_mode={drive_mode!r}: expected one of {', '.join(DRIVE_MODES)}")
+    for name, value in (("duration_s", duration_s), ("dt", dt)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{name}={value!r}: must be a finite number > 0 s")
+    if not math.isfinite(command):
+        raise ParameterError(f"command={command!r}: must be finite")
+    max_step = dt if max_step is None else max_step
+    n = int(round(duration_s / dt))
+    u = 0.0 if controller is not None else float(command)
+    state = classify(0.0, x0, params, drive_mode, u)
+    rows = []
+    events = []
+    append = rows.append
+    for i in range(n + 1):
+        t = i * dt
+        y = outputs(t, state.x, state.stuck, state.direction, u, params, drive_mode)
+        append(y)
+        if i == n:
+            break
+        if controller is not None:
+            u = float(controller(t, y))
+            if not math.isfinite(u):
+                raise FloatingPointError(f"controller returned {u!r} at t={t:.6f} s")
+        state, ev = advance(state, u, dt, params, drive_mode, max_step)
+        if ev:
+            events.extend(ev)
+        if not all(map(math.isfinite, state.x)):
+            raise FloatingPointError(f"state became non-finite at t={(i + 1) * dt:.6f} s: {state.x}")
+    data = np.array(rows, dtype=float).T
+    cols = {c: data[j] for j, c in enumerate(COLUMNS)}
+    cols["stuck"] = cols["stuck"].astype(bool)
+    return SimulationResult(**cols, events=events, params=params)

@@ -1,0 +1,36 @@
+"""ament_python package `drillstring` (colcon build) that also pip-installs into a venv."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "drillstring"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(include=["drillstring_sim", "drillstring_sim.*", "drillstring_pid", "drillstring_pid.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools", "numpy", "PyYAML"],
+    zip_safe=True,
+    maintainer="drillstring developers",
+    maintainer_email="dev@drillstring.invalid",
+    description="Torsional stick-slip drill-string simulation with PID control, as ROS 2 nodes.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={
+        "console_scripts": [
+            "drillstring = drillstring_sim.cli:main",
+            "plant_node = drillstring_sim.plant_node:main",
+            "pid_node = drillstring_pid.pid_node:main",
+            "recorder = drillstring_sim.recorder_node:main",
+            "player = drillstring_sim.player_node:main",
+            "rerun_bridge = drillstring_sim.rerun_bridge:main",
+        ],
+    },
+)
