@@ -9,11 +9,20 @@ OUT    ?= out
 
 setup: $(STAMP)
 
-# Re-runs only when a dependency or packaging file changed (idempotent, fast).
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+REQ_STAMP := $(VENV)/.requirements-installed
+SOURCES   := $(shell find drillstring_sim drillstring_pid config launch resource -type f -not -path '*/__pycache__/*' 2>/dev/null)
+
+# Each step re-runs only when its inputs changed (idempotent, fast when nothing did).
+$(REQ_STAMP): requirements.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $@
+
+# A regular (non-editable) install: setup.cfg sends ament_python's scripts to
+# lib/drillstring for colcon, which an editable pip install would copy.
+$(STAMP): $(REQ_STAMP) setup.py setup.cfg package.xml $(SOURCES)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall .
+	@rm -rf build drillstring.egg-info
 	@touch $@
 
 run: setup

@@ -1,0 +1,43 @@
+"""The topic contract (``docs/interfaces.md``) as constants, free of ROS imports.
+
+Every node, the recorder, the Rerun bridge and the tests take topic names,
+types and joint names from here, so the contract changes in one place.
+"""
+
+NAMESPACE = "/drillstring"
+PLANT_NODE = "plant"
+PID_NODE = "pid"
+
+JOINT_STATES = "/drillstring/joint_states"  # sensor_msgs/msg/JointState, every control period
+JOINT_NAMES = ("turntable", "bit")  # position rad, velocity rad/s, effort N·m (T_m; T_fb)
+
+TORQUE_CMD = "/drillstring/turntable/torque_cmd"  # std_msgs/msg/Float64 [N·m]
+VELOCITY_CMD = "/drillstring/turntable/velocity_cmd"  # std_msgs/msg/Float64 [rad/s]
+
+#: The paper's other quantities, std_msgs/msg/Float64 each (SI units).
+QUANTITY_TOPICS = {
+    "theta_r": "/drillstring/turntable/angle",  # rad
+    "omega_r": "/drillstring/turntable/velocity",  # rad/s
+    "T_m": "/drillstring/turntable/torque",  # N·m
+    "theta_b": "/drillstring/bit/angle",  # rad
+    "omega_b": "/drillstring/bit/velocity",  # rad/s
+    "alpha_b": "/drillstring/bit/acceleration",  # rad/s²
+    "T_eb": "/drillstring/bit/drive_torque",  # N·m
+    "T_fb": "/drillstring/bit/friction_torque",  # N·m
+    "theta_br": "/drillstring/relative/angle",  # rad, θ_b − θ_r
+    "omega_br": "/drillstring/relative/velocity",  # rad/s, ω_b − ω_r
+}
+STUCK = "/drillstring/bit/stuck"  # std_msgs/msg/Bool: true in the stick phase
+
+CLOCK = "/clock"  # rosgraph_msgs/msg/Clock, published by the plant
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray, 1 Hz
+
+TYPES = {
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    TORQUE_CMD: "std_msgs/msg/Float64",
+    VELOCITY_CMD: "std_msgs/msg/Float64",
+    STUCK: "std_msgs/msg/Bool",
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    **{topic: "std_msgs/msg/Float64" for topic in QUANTITY_TOPICS.values()},
+}
