@@ -1,0 +1,108 @@
+"""Helpers for tests that start ROS 2 processes.
+
+Every test that starts nodes takes an environment from :func:`ros_env` (a
+unique ``ROS_DOMAIN_ID`` and localhost-only discovery), starts processes with
+:class:`Processes` (which always stops them, SIGINT first) and waits on
+conditions with :func:`wait_for` (a deadline, never a bare sleep).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+_counter = itertools.count()
+
+
+def unique_domain_id() -> int:
+    """A ROS domain id in 1..100 unlikely to be used by a concurrent test run."""
+    return 1 + (os.getpid() * 13 + next(_counter) * 37) % 100
+
+
+def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id if domain_id is not None else unique_domain_id())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+    env.update(extra)
+    return env
+
+
+def executable(name: str) -> str:
+    """Path of an installed executable of this package (``make setup`` puts them beside python)."""
+    path = BIN / name
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found: run `make setup`")
+    return str(path)
+
+
+def wait_for(condition, timeout: float, interval: float = 0.02, what: str = "condition"):
+    """Poll ``condition()`` until it returns a truthy value or ``timeout`` s pass (then AssertionError)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(interval)
+
+
+class Processes:
+    """Context manager owning child processes; stops all of them on exit."""
+
+    def __init__(self, env: dict[str, str], log_dir: Path | None = None):
+        self.env = env
+        self.log_dir = log_dir
+        self.procs: list[tuple[str, subprocess.Popen, object]] = []
+
+    def start(self, name: str, argv: list[str], **kwargs) -> subprocess.Popen:
+        log = open(self.log_dir / f"{name}.log", "w+b") if self.log_dir else subprocess.DEVNULL
+        proc = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, **kwargs)
+        self.procs.append((name, proc, log))
+        return proc
+
+    def log(self, name: str) -> str:
+        for n, _, log in self.procs:
+            if n == name and hasattr(log, "name"):
+                return Path(log.name).read_text(errors="replace")
+        return ""
+
+    @staticmethod
+    def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if proc.poll() is not None:
+                break
+            try:
+                proc.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        return proc.wait()
+
+    def stop_all(self) -> None:
+        for _, proc, log in reversed(self.procs):
+            self.stop(proc)
+            if hasattr(log, "close"):
+                log.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop_all()
+        return False
