@@ -19,15 +19,21 @@ fixed step that ignores events gives.
 The Karnopp band ``D_v`` is the zero-velocity tolerance: a state whose bit
 speed is below it is "at rest" when a phase is classified (at start or when
 the state is set from outside).
+
+:class:`Stepper` builds the right-hand side of each phase once for a
+parameter set; :func:`advance` uses a cached one, and tight loops (the
+offline :func:`~drillstring_sim.simulation.simulate`) call
+:meth:`Stepper.step` on the unpacked state.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 from drillstring_sim.errors import ParameterError
-from drillstring_sim.model import DRIVE_MODES, driving_torque, make_rhs
+from drillstring_sim.model import DRIVE_MODES, driving_torque, make_phase_rhs
 from drillstring_sim.parameters import PlantParameters
 
 #: Event kinds reported by :func:`advance`.
@@ -68,13 +74,14 @@ def classify(t: float, x, p: PlantParameters, drive_mode: str, u: float = 0.0) -
     return IntegratorState(t, (tr, wr, tb, wb), False, 1.0 if wb > 0 else -1.0)
 
 
-def _rk4(rhs, x, h):
+def _rk4(rhs, x, h, u):
+    """One classical RK4 step of length ``h`` from ``x`` with the phase rhs and input ``u``."""
     x0, x1, x2, x3 = x
-    a0, a1, a2, a3 = rhs(x0, x1, x2, x3)
+    a0, a1, a2, a3 = rhs(x0, x1, x2, x3, u)
     hh = 0.5 * h
-    b0, b1, b2, b3 = rhs(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3)
-    c0, c1, c2, c3 = rhs(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3)
-    d0, d1, d2, d3 = rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3)
+    b0, b1, b2, b3 = rhs(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, u)
+    c0, c1, c2, c3 = rhs(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, u)
+    d0, d1, d2, d3 = rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, u)
     h6 = h / 6.0
     return (x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0),
             x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
@@ -82,11 +89,11 @@ def _rk4(rhs, x, h):
             x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3))
 
 
-def _locate(rhs, x, h, g, g_start, g_end):
+def _locate(rhs, x, h, u, g, g_start, g_end):
     """Event in (0, h]: returns (tau, state) with the state on the post-event side."""
     lo, hi = 0.0, h
     g_lo, g_hi = g_start, g_end
-    x_hi = _rk4(rhs, x, h)
+    x_hi = _rk4(rhs, x, h, u)
     side = 0
     while hi - lo > _TIME_TOL:
         if g_lo == g_hi:
@@ -94,7 +101,7 @@ def _locate(rhs, x, h, g, g_start, g_end):
         tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
         if not lo < tau < hi:
             tau = 0.5 * (lo + hi)
-        x_tau = _rk4(rhs, x, tau)
+        x_tau = _rk4(rhs, x, tau, u)
         g_tau = g(x_tau)
         if g_tau < 0.0:
             hi, g_hi, x_hi = tau, g_tau, x_tau
@@ -112,6 +119,112 @@ def _locate(rhs, x, h, g, g_start, g_end):
     return hi, x_hi
 
 
+class Stepper:
+    """:func:`advance` bound to one parameter set, drive mode and sub-step bound.
+
+    The right-hand side and the event function of each phase (stick, slip
+    forwards, slip backwards) are built once here, so a loop over many
+    control periods pays only for the RK4 steps themselves.
+    """
+
+    def __init__(self, p: PlantParameters, drive_mode: str = "torque", max_step: float = 0.01):
+        if drive_mode not in DRIVE_MODES:
+            raise ParameterError(f"drive_mode={drive_mode!r}: expected one of {', '.join(DRIVE_MODES)}")
+        if isinstance(max_step, bool) or not isinstance(max_step, (int, float)) or not (
+                math.isfinite(max_step) and max_step > 0.0):
+            raise ParameterError(f"max_step={max_step!r}: must be a finite number > 0 s")
+        self.p, self.drive_mode, self.max_step = p, drive_mode, float(max_step)
+        self.velocity_drive = drive_mode == "velocity"
+        T_sb, c, k = p.T_sb, p.c, p.k
+        self._T_sb = T_sb
+        self._dt, self._n_h = None, (1, 0.0)  # last dt and its sub-steps
+
+        def g_stick(y):  # > 0 while stuck: |T_eb| below the static limit (ω_b = 0)
+            return T_sb - abs(c * y[1] + k * (y[0] - y[2]))
+
+        def g_forward(y):  # > 0 while slipping forwards
+            return y[3]
+
+        def g_backward(y):  # > 0 while slipping backwards
+            return -y[3]
+
+        # (rhs, event function) of each phase
+        self._stick = (make_phase_rhs(p, drive_mode, True, 1.0), g_stick)
+        self._forward = (make_phase_rhs(p, drive_mode, False, 1.0), g_forward)
+        self._backward = (make_phase_rhs(p, drive_mode, False, -1.0), g_backward)
+
+    def _phase(self, stuck: bool, direction: float):
+        if stuck:
+            return self._stick
+        return self._forward if direction > 0.0 else self._backward
+
+    def _sub_steps(self, dt: float) -> tuple[int, float]:
+        """Number and nominal length of the RK4 sub-steps covering ``dt`` (cached per ``dt``)."""
+        if dt != self._dt:  # also true for NaN
+            if not (dt > 0.0 and math.isfinite(dt)):
+                raise ParameterError(f"step dt={dt!r}: must be a finite number > 0 s")
+            n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
+            self._dt, self._n_h = dt, (n_sub, dt / n_sub)
+        return self._n_h
+
+    def advance(self, state: IntegratorState, u: float, dt: float):
+        """Advance ``state`` by ``dt`` seconds under a constant input ``u``; see :func:`advance`."""
+        t, x, stuck, direction, events = self.step(state.t, state.x, state.stuck, state.direction, u, dt)
+        return IntegratorState(t, x, stuck, direction), events
+
+    def step(self, t: float, x, stuck: bool, direction: float, u: float, dt: float):
+        """:meth:`advance` on the unpacked state, for tight loops.
+
+        Returns ``(t + dt, x, stuck, direction, events)``.
+        """
+        n_sub, h_nom = self._sub_steps(dt)
+        if self.velocity_drive:
+            x = (x[0], float(u), x[2], x[3])
+        events = []
+        t_end = t + dt
+        remaining = dt
+        rhs, g = self._phase(stuck, direction)
+        g_now = None  # event function at x, evaluated only when an event needs locating
+        while remaining > 1e-15:
+            h = h_nom if remaining > h_nom * (1 + 1e-9) else remaining
+            x_new = _rk4(rhs, x, h, u)
+            g_new = g(x_new)
+            if g_new >= 0.0:
+                x, g_now = x_new, g_new
+                remaining -= h
+                continue
+            if len(events) >= _MAX_EVENTS_PER_STEP:
+                raise FloatingPointError(
+                    f"more than {_MAX_EVENTS_PER_STEP} phase changes in one step at t={t_end - remaining:.6f} s"
+                )
+            tau, x = _locate(rhs, x, h, u, g, g(x) if g_now is None else g_now, g_new)
+            remaining -= tau
+            t_ev = t_end - remaining
+            tr, wr, tb, _ = x
+            if stuck:
+                # breakaway: slip in the direction of the driving torque
+                T_eb = driving_torque(tr, wr, tb, 0.0, self.p)
+                stuck, direction = False, (1.0 if T_eb >= 0.0 else -1.0)
+                events.append((t_ev, SLIP))
+            else:
+                x = (tr, wr, tb, 0.0)
+                T_eb = driving_torque(tr, wr, tb, 0.0, self.p)
+                if abs(T_eb) < self._T_sb:
+                    stuck = True
+                    events.append((t_ev, STICK))
+                else:
+                    direction = -direction
+                    events.append((t_ev, REVERSAL))
+            rhs, g = self._phase(stuck, direction)
+            g_now = g(x)
+        return t_end, x, stuck, direction, events
+
+
+@functools.lru_cache(maxsize=32)
+def _stepper(p: PlantParameters, drive_mode: str, max_step: float) -> Stepper:
+    return Stepper(p, drive_mode, max_step)
+
+
 def advance(state: IntegratorState, u: float, dt: float, p: PlantParameters,
             drive_mode: str = "torque", max_step: float = 0.01):
     """Advance ``state`` by ``dt`` seconds under a constant input ``u``.
@@ -120,63 +233,9 @@ def advance(state: IntegratorState, u: float, dt: float, p: PlantParameters,
     [rad/s] in velocity mode (applied as a step at the start of the period).
     Returns ``(new_state, events)`` where ``events`` is a list of
     ``(t, kind)`` with kind ``"stick"``, ``"slip"`` (breakaway) or
-    ``"reversal"``.
+    ``"reversal"``.  Loops over many periods can hold a :class:`Stepper`
+    instead (same result, without the cache look-up).
     """
     if drive_mode not in DRIVE_MODES:
         raise ParameterError(f"drive_mode={drive_mode!r}: expected one of {', '.join(DRIVE_MODES)}")
-    if not (dt > 0.0 and math.isfinite(dt)):
-        raise ParameterError(f"step dt={dt!r}: must be a finite number > 0 s")
-    t, x, stuck, direction = state.t, state.x, state.stuck, state.direction
-    if drive_mode == "velocity":
-        x = (x[0], float(u), x[2], x[3])
-    n_sub = max(1, math.ceil(dt / max_step - 1e-9))
-    h_nom = dt / n_sub
-    T_sb = p.T_sb
-    c, k, c_b = p.c, p.k, p.c_b
-    events = []
-    t_end = t + dt
-    remaining = dt
-    rhs = make_rhs(p, drive_mode, u, stuck, direction)
-
-    def g_stick(y):  # > 0 while stuck
-        return T_sb - abs(c * y[1] + k * (y[0] - y[2]))
-
-    def g_slip(y):  # > 0 while slipping in `direction`
-        return direction * y[3]
-
-    g = g_stick if stuck else g_slip
-    g_now = g(x)
-    while remaining > 1e-15:
-        h = h_nom if remaining > h_nom * (1 + 1e-9) else remaining
-        x_new = _rk4(rhs, x, h)
-        g_new = g(x_new)
-        if g_new >= 0.0:
-            x, g_now = x_new, g_new
-            remaining -= h
-            continue
-        if len(events) >= _MAX_EVENTS_PER_STEP:
-            raise FloatingPointError(
-                f"more than {_MAX_EVENTS_PER_STEP} phase changes in one step at t={t_end - remaining:.6f} s"
-            )
-        tau, x = _locate(rhs, x, h, g, g_now, g_new)
-        remaining -= tau
-        t_ev = t_end - remaining
-        tr, wr, tb, _ = x
-        if stuck:
-            # breakaway: slip in the direction of the driving torque
-            T_eb = driving_torque(tr, wr, tb, 0.0, p)
-            stuck, direction = False, (1.0 if T_eb >= 0.0 else -1.0)
-            events.append((t_ev, SLIP))
-        else:
-            x = (tr, wr, tb, 0.0)
-            T_eb = driving_torque(tr, wr, tb, 0.0, p)
-            if abs(T_eb) < T_sb:
-                stuck = True
-                events.append((t_ev, STICK))
-            else:
-                direction = -direction
-                events.append((t_ev, REVERSAL))
-        rhs = make_rhs(p, drive_mode, u, stuck, direction)
-        g = g_stick if stuck else g_slip
-        g_now = g(x)
-    return IntegratorState(t_end, x, stuck, direction), events
+    return _stepper(p, drive_mode, max_step).advance(state, u, dt)

@@ -108,10 +108,11 @@ def ssi_windowed(t, omega_b, window_s: float = 10.0, t_start: float | None = Non
     starts, values = [], []
     edge = t0
     while edge + window_s <= t[-1] + 1e-9:
-        m = (t >= edge) & (t < edge + window_s)
-        if m.any():
+        # samples with edge <= t < edge + window_s (t is increasing)
+        lo, hi = np.searchsorted(t, (edge, edge + window_s), side="left")
+        if hi > lo:
             starts.append(edge)
-            values.append(_ssi(w[m]))
+            values.append(_ssi(w[lo:hi]))
         edge += window_s
     return np.asarray(starts), np.asarray(values)
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from drillstring_sim.friction import slip_friction
 from drillstring_sim.parameters import PlantParameters
 
 DRIVE_MODES = ("torque", "velocity")
@@ -31,23 +30,24 @@ def holding_torque(theta_r: float, omega_r: float, theta_b: float, omega_b: floa
     return p.c * (omega_r - omega_b) + p.k * (theta_r - theta_b) + p.c_r * omega_r
 
 
-def make_rhs(p: PlantParameters, drive_mode: str, u: float, stuck: bool, direction: float):
-    """Right-hand side ``f(θ_r, ω_r, θ_b, ω_b) -> derivatives`` for one smooth phase.
+def make_phase_rhs(p: PlantParameters, drive_mode: str, stuck: bool, direction: float):
+    """Right-hand side ``f(θ_r, ω_r, θ_b, ω_b, u) -> derivatives`` of one smooth phase.
 
     ``u`` is the motor torque [N·m] in torque mode (ignored in velocity mode,
     where ω_r is held constant).  Within a phase the function is smooth, so a
     Runge-Kutta step across it is accurate; phase changes are events located
-    by the integrator.
+    by the integrator.  The input is an argument (not captured) so one
+    function per phase serves every control period.
     """
     c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
     inv_Jr, inv_Jb = 1.0 / p.J_r, 1.0 / p.J_b
     torque = drive_mode == "torque"
     if stuck:
         if torque:
-            def rhs(tr, wr, tb, wb):
+            def rhs(tr, wr, tb, wb, u):
                 return wr, (u - (c + c_r) * wr - k * (tr - tb)) * inv_Jr, 0.0, 0.0
         else:
-            def rhs(tr, wr, tb, wb):
+            def rhs(tr, wr, tb, wb, u):
                 return wr, 0.0, 0.0, 0.0
         return rhs
     RW = p.R_b * p.W_ob
@@ -56,14 +56,26 @@ def make_rhs(p: PlantParameters, drive_mode: str, u: float, stuck: bool, directi
     decay = direction * p.gamma / p.v_f
     exp = math.exp
     if torque:
-        def rhs(tr, wr, tb, wb):
+        def rhs(tr, wr, tb, wb, u):
             t_s = c * (wr - wb) + k * (tr - tb)
             return (wr, (u - t_s - c_r * wr) * inv_Jr, wb,
                     (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb)
     else:
-        def rhs(tr, wr, tb, wb):
+        def rhs(tr, wr, tb, wb, u):
             t_s = c * (wr - wb) + k * (tr - tb)
             return wr, 0.0, wb, (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb
+    return rhs
+
+
+def make_rhs(p: PlantParameters, drive_mode: str, u: float, stuck: bool, direction: float):
+    """Right-hand side ``f(θ_r, ω_r, θ_b, ω_b) -> derivatives`` for one smooth phase.
+
+    :func:`make_phase_rhs` with the input ``u`` fixed.
+    """
+    phase_rhs = make_phase_rhs(p, drive_mode, stuck, direction)
+
+    def rhs(tr, wr, tb, wb):
+        return phase_rhs(tr, wr, tb, wb, u)
     return rhs
 
 
@@ -97,12 +109,34 @@ class PlantOutputs(NamedTuple):
         return self.omega_b - self.omega_r
 
 
+def make_outputs(p: PlantParameters, drive_mode: str):
+    """A fast ``outputs(t, x, stuck, direction, u) -> PlantOutputs`` for fixed ``p``.
+
+    Same quantities as :func:`outputs` (eqs. 13, 15, 3) with the parameter
+    look-ups done once, for loops that evaluate the outputs every period.
+    """
+    c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
+    inv_Jb = 1.0 / p.J_b
+    RW = p.R_b * p.W_ob
+    mu_cb, d_mu, decay = p.mu_cb, p.mu_sb - p.mu_cb, p.gamma / p.v_f
+    torque = drive_mode == "torque"
+    exp = math.exp
+
+    def out(t, x, stuck, direction, u):
+        tr, wr, tb, wb = x
+        t_s = c * (wr - wb) + k * (tr - tb)
+        T_eb = t_s - c_b * wb
+        if stuck:
+            T_fb, alpha_b = T_eb, 0.0
+        else:
+            T_fb = direction * RW * (mu_cb + d_mu * exp(-decay * direction * wb))
+            alpha_b = (T_eb - T_fb) * inv_Jb
+        T_m = u if torque else t_s + c_r * wr
+        return PlantOutputs(t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck)
+    return out
+
+
 def outputs(t: float, x: tuple[float, float, float, float], stuck: bool, direction: float,
             u: float, p: PlantParameters, drive_mode: str) -> PlantOutputs:
     """Derived quantities (eqs. 13, 15, 3) of state ``x`` under input ``u``."""
-    tr, wr, tb, wb = x
-    T_eb = driving_torque(tr, wr, tb, wb, p)
-    T_fb = T_eb if stuck else slip_friction(wb, direction, p)
-    alpha_b = 0.0 if stuck else (T_eb - T_fb) / p.J_b
-    T_m = u if drive_mode == "torque" else holding_torque(tr, wr, tb, wb, p)
-    return PlantOutputs(t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck)
+    return make_outputs(p, drive_mode)(t, x, stuck, direction, u)

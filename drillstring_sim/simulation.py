@@ -10,6 +10,7 @@ that rate.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -17,8 +18,8 @@ from typing import Callable
 import numpy as np
 
 from drillstring_sim.errors import ParameterError
-from drillstring_sim.integrator import advance, classify
-from drillstring_sim.model import DRIVE_MODES, PlantOutputs, outputs
+from drillstring_sim.integrator import Stepper, classify
+from drillstring_sim.model import DRIVE_MODES, PlantOutputs, make_outputs
 from drillstring_sim.parameters import PlantParameters
 
 COLUMNS = ("t", "theta_r", "omega_r", "theta_b", "omega_b", "alpha_b", "T_m", "T_eb", "T_fb", "stuck")
@@ -89,25 +90,30 @@ def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "t
     n = int(round(duration_s / dt))
     u = 0.0 if controller is not None else float(command)
     state = classify(0.0, x0, params, drive_mode, u)
+    t_state, x, stuck, direction = state.t, state.x, state.stuck, state.direction
+    step = Stepper(params, drive_mode, max_step).step
+    measure = make_outputs(params, drive_mode)
+    isfinite = math.isfinite
     rows = []
     events = []
     append = rows.append
     for i in range(n + 1):
         t = i * dt
-        y = outputs(t, state.x, state.stuck, state.direction, u, params, drive_mode)
+        y = measure(t, x, stuck, direction, u)
         append(y)
         if i == n:
             break
         if controller is not None:
             u = float(controller(t, y))
-            if not math.isfinite(u):
+            if not isfinite(u):
                 raise FloatingPointError(f"controller returned {u!r} at t={t:.6f} s")
-        state, ev = advance(state, u, dt, params, drive_mode, max_step)
+        t_state, x, stuck, direction, ev = step(t_state, x, stuck, direction, u, dt)
         if ev:
             events.extend(ev)
-        if not all(map(math.isfinite, state.x)):
-            raise FloatingPointError(f"state became non-finite at t={(i + 1) * dt:.6f} s: {state.x}")
-    data = np.array(rows, dtype=float).T
+        if not isfinite(x[0] + x[1] + x[2] + x[3]):  # a NaN or inf anywhere makes the sum non-finite
+            raise FloatingPointError(f"state became non-finite at t={(i + 1) * dt:.6f} s: {x}")
+    data = np.fromiter(itertools.chain.from_iterable(rows), dtype=float,
+                       count=len(rows) * len(COLUMNS)).reshape(len(rows), len(COLUMNS)).T
     cols = {c: data[j] for j, c in enumerate(COLUMNS)}
     cols["stuck"] = cols["stuck"].astype(bool)
     return SimulationResult(**cols, events=events, params=params)
