@@ -112,6 +112,14 @@ class PID:
         """Change gains at run time (bumpless: the integral term is kept)."""
         self.gains = gains
 
+    def skip_gap(self) -> None:
+        """Keep the integral but do not integrate up to the next sample.
+
+        For a controller whose input went stale: the silent gap is not
+        integrated (no wind-up), the next sample resumes bumplessly.
+        """
+        self._t_prev = None
+
     def update(self, t: float, omega_r: float, omega_b: float) -> float:
         """Torque command [N·m] for the sample at time ``t`` [s]."""
         g = self.gains
