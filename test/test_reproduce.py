@@ -1,0 +1,112 @@
+"""``drillstring reproduce --out DIR``: report, claims table and one PNG per paper figure."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drillstring_sim import metrics
+from drillstring_sim.cases import load_case
+from drillstring_sim.offline import simulate_case
+from rosutil import REPO
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+#: The claims issue 2 requires to hold with the defaults.
+REQUIRED = {"table3-1", "table3-2", "table3-3", "table3-4", "table3-5", "eq7-omega-b", "fig2-period",
+            "fig4-turntable", "fig4-follow", "fig5-no-restick", "table2-equal", "table2-smaller",
+            "fig12-stuck", "fig12-tracking", "fig13-friction", "fig10-ki10", "fig10-ki30-60"}
+#: Figures issue 2 asks to report as measured.
+REPORTED = {"Fig. 3", "Fig. 10", "Fig. 11", "Fig. 15", "Fig. 16"}
+
+
+def cli(*args: str, cwd=REPO):
+    # `python -m drillstring_sim.cli` from the repo root runs these sources (the installed
+    # `drillstring` script runs the same `main`).
+    return subprocess.run([sys.executable, "-m", "drillstring_sim.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    d = tmp_path_factory.mktemp("repro") / "out"
+    proc = cli("reproduce", "--out", str(d), "--strict")
+    assert proc.returncode == 0, proc.stderr
+    assert "claims hold" in proc.stdout
+    return d
+
+
+def claims_table(report: str) -> list[list[str]]:
+    section = report.split("## Claims", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ")]
+    cells = [[c.strip() for c in re.split(r"(?<!\\)\|", line)[1:-1]] for line in rows]
+    assert cells[0][:3] == ["id", "figure", "claim"]
+    return cells[2:]  # skip header and separator
+
+
+def test_report_has_a_row_per_claim(out):
+    report = (out / "report.md").read_text()
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    rows = claims_table(report)
+    assert [r[0] for r in rows] == [c["id"] for c in claims]
+    assert all(len(r) == 7 for r in rows)
+    assert REQUIRED <= {c["id"] for c in claims}
+    assert REPORTED <= {c["figure"] for c in claims}
+    for row in rows:
+        assert row[5] in ("yes", "**no**", "—"), row
+        assert row[6], f"{row[0]}: no 'depends on'"
+
+
+def test_required_claims_hold_and_deviations_are_listed(out):
+    report = (out / "report.md").read_text()
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    for c in claims:
+        if c["id"] in REQUIRED:
+            assert c["holds"] is True and c["required"], c
+    deviations = report.split("## Deviations", 1)[1].split("\n## ", 1)[0]
+    failing = [c["id"] for c in claims if c["holds"] is False]
+    assert failing, "the model is known to deviate from the paper somewhere (e.g. Fig. 3)"
+    for cid in failing:
+        assert f"**{cid}**" in deviations
+
+
+def test_measured_numbers_come_from_the_simulation(out):
+    claims = {c["id"]: c for c in json.loads((out / "claims.json").read_text())["claims"]}
+    r = simulate_case(load_case("fig12"))
+    tb = metrics.first_breakaway_time(r.t, r.stuck)
+    assert claims["fig12-stuck"]["measured"] == f"{tb:.2f} s"
+    r2 = simulate_case(load_case("fig2"))
+    assert claims["fig2-period"]["measured"].startswith(f"{metrics.stick_slip_period(r2.t, r2.stuck):.2f} s")
+    r4 = simulate_case(load_case("fig4"))
+    assert claims["fig4-turntable"]["measured"].startswith(f"{np.mean(r4.omega_r[r4.t >= r4.t[-1] - 30]):.3f}")
+
+
+def test_one_png_per_paper_figure(out):
+    report = (out / "report.md").read_text()
+    for n in range(2, 17):
+        png = out / f"fig{n}.png"
+        data = png.read_bytes()
+        assert data.startswith(PNG_MAGIC), png
+        width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+        assert width >= 400 and height >= 300 and len(data) > 10_000, png
+        assert f"({png.name})" in report
+
+
+def test_bad_out_is_one_line_exit_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("keep me\n")
+    proc = cli("reproduce", "--out", str(blocker))
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert str(blocker) in proc.stderr
+    assert blocker.read_text() == "keep me\n"
+
+
+def test_help_describes_the_outputs():
+    proc = cli("reproduce", "--help")
+    assert proc.returncode == 0
+    assert "report.md" in proc.stdout and "--out" in proc.stdout
