@@ -42,7 +42,7 @@ FIG11 = tuple(f"fig11-kd{k}" for k in (10, 20, 30, 40))
 FIG15 = ("fig12", "fig15", "fig15-minus")
 FIG16 = ("fig12", "fig16", "fig16-minus")
 #: γ/v_f values of the sensitivity table [s/rad] (v_f stays 1 rad/s).
-GAMMA_SWEEP = (0.1, 0.34, 0.5, 1.0, 2.0)
+GAMMA_SWEEP = (0.1, 0.34, 0.5, 0.9, 1.0, 2.0)
 BAND_RAD_S = 0.3  # settling band of the PID studies (issue 2)
 FIGURES = tuple(range(2, 17))
 
