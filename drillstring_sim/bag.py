@@ -615,6 +615,8 @@ class BagReader:
         from mcap.reader import make_reader
 
         wanted = None if topics is None else set(topics)
+        if wanted is not None and not wanted:
+            return
         for path in self.files:
             try:
                 with open(path, "rb") as stream:

@@ -1,0 +1,290 @@
+"""``player``: replay a rosbag2 MCAP bag onto its topics.
+
+    ros2 run drillstring player BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--clock [HZ]]
+    drillstring play BAG ...                            (the same)
+
+Messages are published as the recorded CDR bytes, at the recorded (log =
+receive) times scaled by ``--rate``, each topic with the QoS its publishers
+offered when it was recorded (history depth raised to 1000 so a slow
+subscriber of a reliable topic is not overrun).  ``--clock HZ`` publishes
+``/clock`` from bag time (default 40 Hz, as ``ros2 bag play --clock``) so
+nodes with ``use_sim_time`` run against the replay; the bag's own ``/clock``
+topic is then not replayed.  Without ``--clock`` a recorded ``/clock`` (the
+plant's simulation time) is replayed like any other topic.
+
+Run-time control, as rosbag2's player services (node ``/drillstring/player``)::
+
+    ros2 service call /drillstring/player/pause std_srvs/srv/Trigger
+    ros2 service call /drillstring/player/resume std_srvs/srv/Trigger
+    ros2 service call /drillstring/player/toggle_paused std_srvs/srv/Trigger
+    ros2 service call /drillstring/player/is_paused std_srvs/srv/Trigger   # success = paused
+    ros2 param set /drillstring/player rate 2.0                            # change the rate
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+import time
+
+from drillstring_sim import interfaces
+from drillstring_sim.bag import BagError, BagReader
+from drillstring_sim.errors import DrillstringError
+
+DEPTH = 1000
+
+
+def build_parser(prog: str = "player") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=prog, description="Replay a rosbag2 MCAP bag (directory or .mcap file) onto its topics "
+        "with the recorded timing and QoS.",
+        epilog="Pause/resume: services ~/pause, ~/resume, ~/toggle_paused, ~/is_paused (std_srvs/Trigger) "
+               "of node /drillstring/player; rate: 'ros2 param set /drillstring/player rate R'. "
+               "ROS arguments go after --ros-args.")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
+    p.add_argument("-l", "--loop", action="store_true", help="start again at the end")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None, help="replay only these topics")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                   help="skip the first S seconds of the bag")
+    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
+                   help="publish /clock from bag time at HZ (default 40 Hz when given)")
+    p.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
+                   help="wait S seconds after creating the publishers (lets subscribers connect)")
+    p.add_argument("--start-paused", action="store_true", help="start paused (resume with ~/resume)")
+    return p
+
+
+def _check_args(args) -> None:
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise DrillstringError(f"--rate={args.rate!r}: must be a finite number > 0")
+    for name in ("start_offset", "delay", "clock"):
+        v = getattr(args, name)
+        if not (math.isfinite(v) and v >= 0):
+            raise DrillstringError(f"--{name.replace('_', '-')}={v!r}: must be a finite number >= 0")
+    if args.clock > 1000:
+        raise DrillstringError(f"--clock={args.clock!r}: at most 1000 Hz")
+
+
+class Timeline:
+    """Bag time ↔ wall time with pause and rate changes (thread-safe, pure Python)."""
+
+    def __init__(self, bag_start_ns: int, rate: float, paused: bool = False, now=time.monotonic):
+        self._now = now
+        self.cond = threading.Condition()
+        self.rate = rate
+        self.paused = paused
+        self._wall0 = now()
+        self._bag0 = bag_start_ns
+
+    def bag_now(self) -> int:
+        with self.cond:
+            if self.paused:
+                return self._bag0
+            return self._bag0 + int((self._now() - self._wall0) * self.rate * 1e9)
+
+    def _reanchor(self) -> None:
+        b = self.bag_now()
+        self._wall0, self._bag0 = self._now(), b
+
+    def set_rate(self, rate: float) -> None:
+        with self.cond:
+            self._reanchor()
+            self.rate = rate
+            self.cond.notify_all()
+
+    def set_paused(self, paused: bool) -> None:
+        with self.cond:
+            if paused != self.paused:
+                self._reanchor()
+                self.paused = paused
+                self._reanchor()
+            self.cond.notify_all()
+
+    def jump(self, bag_ns: int) -> None:
+        with self.cond:
+            self._wall0, self._bag0 = self._now(), bag_ns
+            self.cond.notify_all()
+
+    def wait_until(self, bag_ns: int, stop: threading.Event) -> bool:
+        """Block until bag time reaches ``bag_ns`` (False if ``stop`` was set)."""
+        with self.cond:
+            while not stop.is_set():
+                if not self.paused:
+                    lag = (bag_ns - self.bag_now()) / 1e9 / self.rate
+                    if lag <= 0:
+                        return True
+                    self.cond.wait(min(lag, 0.1))
+                else:
+                    self.cond.wait(0.1)
+            return False
+
+
+def make_node(reader: BagReader, args, stop: threading.Event):
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from std_srvs.srv import Trigger
+
+    from drillstring_sim.recorder_node import get_message
+
+    class Player(Node):
+        def __init__(self):
+            super().__init__("player", namespace=interfaces.NAMESPACE)
+            self.declare_parameter("rate", float(args.rate))
+            self.add_on_set_parameters_callback(self._on_params)
+            log = self.get_logger()
+            selected = set(args.topics) if args.topics else set(reader.topics)
+            for t in sorted(selected - set(reader.topics)):
+                log.warning(f"topic {t} is not in the bag")
+            if args.clock and interfaces.CLOCK in selected:
+                log.info("--clock: the bag's own /clock topic is not replayed")
+                selected.discard(interfaces.CLOCK)
+            self.pubs = {}
+            for name in sorted(selected & set(reader.topics)):
+                info = reader.topics[name]
+                try:
+                    msg_type = get_message(info.type)
+                except (ImportError, AttributeError, ValueError):
+                    log.warning(f"topic {name}: message type {info.type} not installed, not replayed")
+                    continue
+                self.pubs[name] = self.create_publisher(msg_type, name, self._qos(info.offered_qos))
+            self.topics = set(self.pubs)
+            self.start_ns = reader.start_ns + int(args.start_offset * 1e9)
+            self.timeline = Timeline(self.start_ns, args.rate, paused=args.start_paused)
+            self.published = 0
+            self.error: str | None = None
+            self.clock_pub = None
+            if args.clock:
+                self.clock_pub = self.create_publisher(Clock, interfaces.CLOCK, 10)
+                self.create_timer(1.0 / args.clock, self._publish_clock)
+            for srv, fn in (("pause", self._pause), ("resume", self._resume),
+                            ("toggle_paused", self._toggle), ("is_paused", self._is_paused)):
+                self.create_service(Trigger, f"~/{srv}", fn)
+
+        @staticmethod
+        def _qos(offered) -> QoSProfile:
+            reliable = bool(offered) and all(q.reliability == "reliable" for q in offered) or not offered
+            latched = bool(offered) and all(q.durability == "transient_local" for q in offered)
+            return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+                              reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+        def _on_params(self, params):
+            for p in params:
+                if p.name == "rate":
+                    v = p.value
+                    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                        return SetParametersResult(successful=False,
+                                                   reason=f"rate={v!r}: must be a finite number > 0")
+                    self.timeline.set_rate(float(v))
+                    self.get_logger().info(f"Playback rate {float(v)}")
+            return SetParametersResult(successful=True)
+
+        def _publish_clock(self):
+            ns = self.timeline.bag_now()
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(ns, 10**9)
+            self.clock_pub.publish(msg)
+
+        def _pause(self, _req, resp):
+            self.timeline.set_paused(True)
+            resp.success, resp.message = True, "paused"
+            return resp
+
+        def _resume(self, _req, resp):
+            self.timeline.set_paused(False)
+            resp.success, resp.message = True, "playing"
+            return resp
+
+        def _toggle(self, _req, resp):
+            self.timeline.set_paused(not self.timeline.paused)
+            resp.success, resp.message = True, "paused" if self.timeline.paused else "playing"
+            return resp
+
+        def _is_paused(self, _req, resp):
+            resp.success = self.timeline.paused
+            resp.message = "paused" if self.timeline.paused else "playing"
+            return resp
+
+        def play(self) -> None:
+            """Playback thread: publish every selected message at its time; loops if asked."""
+            try:
+                while not stop.is_set():
+                    self.timeline.jump(self.start_ns)
+                    for m in reader.messages(self.topics, start_ns=self.start_ns):
+                        if not self.timeline.wait_until(m.log_time_ns, stop):
+                            return
+                        self.pubs[m.topic].publish(m.data)
+                        self.published += 1
+                    if not args.loop:
+                        return
+            except BagError as exc:
+                self.error = str(exc)
+            finally:
+                stop.set()
+
+    return Player()
+
+
+def main(argv: list[str] | None = None, prog: str = "player") -> int:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(prog).parse_args(remove_ros_args([prog, *argv])[1:])
+    try:
+        _check_args(args)
+        reader = BagReader(args.bag)
+    except DrillstringError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    interrupted = threading.Event()
+
+    def on_signal(signum, _frame):
+        interrupted.set()
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=[prog, *argv], signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = make_node(reader, args, stop)
+        log = node.get_logger()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        t_delay = time.monotonic() + args.delay
+        while time.monotonic() < t_delay and not stop.is_set():
+            executor.spin_once(timeout_sec=0.02)
+        dur = (reader.end_ns - node.start_ns) / 1e9
+        log.info(f"Playing '{reader.path}': {len(node.pubs)} topics, {max(dur, 0):.3f} s of bag time "
+                 f"at rate {args.rate}" + (", looping" if args.loop else ""))
+        thread = threading.Thread(target=node.play, name="playback", daemon=True)
+        thread.start()
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        thread.join(timeout=2.0)
+        if node.error:
+            print(f"{prog}: error: {node.error}", file=sys.stderr)
+            return 2
+        log.info(f"Playback {'interrupted' if interrupted.is_set() else 'finished'}: "
+                 f"{node.published} messages published")
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,256 @@
+"""``recorder``: record ROS 2 topics into a rosbag2-compatible MCAP bag.
+
+    ros2 run drillstring recorder -o DIR [--topics T ...] [--all]
+    drillstring record -o DIR ...                      (the same)
+
+By default it records every topic under ``/drillstring`` plus ``/clock`` and
+``/diagnostics``, including topics that appear after it started (discovery
+every ``--discovery-period`` s).  Each topic is subscribed with ``raw=True``
+and the CDR bytes are stored exactly as received, with the receive time
+(node clock: wall time, or ``/clock`` with ``--use-sim-time``) as log time
+and the publisher's source time stamp as publish time.  The QoS each
+publisher offered is stored with the topic; the subscription adapts to it as
+rosbag2 does (reliable only if every publisher is, transient-local only if
+every publisher is).
+
+SIGINT and SIGTERM finish the bag (summary, index, metadata.yaml).  The file
+is flushed every ``--flush-interval`` s, so after a SIGKILL everything older
+than that is kept and ``drillstring bag repair DIR`` finishes the bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+
+from drillstring_sim import interfaces
+from drillstring_sim.bag import COMPRESSIONS, BagError, BagWriter, Qos
+from drillstring_sim.errors import DrillstringError
+
+DEFAULT_EXTRA_TOPICS = (interfaces.CLOCK, interfaces.DIAGNOSTICS)
+#: Subscription history depth: large enough that a 1 kHz topic never overflows between spins.
+DEPTH = 1000
+
+
+def default_selection(topic: str) -> bool:
+    return topic.startswith(interfaces.NAMESPACE + "/") or topic in DEFAULT_EXTRA_TOPICS
+
+
+def build_parser(prog: str = "recorder") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=prog, description="Record ROS 2 topics into a rosbag2 (Jazzy) MCAP bag directory. "
+        "Default topics: everything under /drillstring, /clock and /diagnostics.",
+        epilog="ROS arguments go after --ros-args (e.g. --ros-args -p use_sim_time:=true). "
+               "Stop with Ctrl-C (SIGINT) or SIGTERM: the bag is finished properly. "
+               "Open the bag with 'ros2 bag info DIR', Foxglove, or the rosbags library.")
+    p.add_argument("-o", "--output", default=None,
+                   help="bag directory to create (must not exist; default: drillstring_YYYY_MM_DD-HH_MM_SS)")
+    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
+                   help="record exactly these topics (they may appear later)")
+    p.add_argument("-a", "--all", action="store_true", help="record every topic")
+    p.add_argument("--compression", choices=COMPRESSIONS, default="none",
+                   help="MCAP chunk compression (default: none)")
+    p.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S",
+                   help="split the bag into a new file every S seconds (0: never)")
+    p.add_argument("--max-bag-size", type=int, default=0, metavar="BYTES",
+                   help="split the bag when a file reaches BYTES (0: never)")
+    p.add_argument("--flush-interval", type=float, default=0.25, metavar="S",
+                   help="close the MCAP chunk and write it out at least every S seconds (default 0.25)")
+    p.add_argument("--discovery-period", type=float, default=0.1, metavar="S",
+                   help="look for new topics every S seconds (default 0.1)")
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="stamp messages with /clock time instead of wall time")
+    p.add_argument("--duration", type=float, default=0.0, metavar="S",
+                   help="stop by itself after S seconds of wall time (0: run until stopped)")
+    return p
+
+
+def _check_args(args) -> None:
+    if args.topics and args.all:
+        raise DrillstringError("--topics and --all exclude each other")
+    for name in ("max_bag_duration", "flush_interval", "duration"):
+        v = getattr(args, name)
+        if not (v == v and 0 <= v < float("inf")):
+            raise DrillstringError(f"--{name.replace('_', '-')}={v!r}: must be a finite number >= 0")
+    if args.max_bag_size < 0:
+        raise DrillstringError(f"--max-bag-size={args.max_bag_size!r}: must be >= 0")
+    if not (args.discovery_period > 0 and args.discovery_period < float("inf")):
+        raise DrillstringError(f"--discovery-period={args.discovery_period!r}: must be > 0")
+    if args.flush_interval > 1.0:
+        raise DrillstringError(f"--flush-interval={args.flush_interval!r}: must be at most 1 s "
+                               "(crash safety: everything older than 1 s must be on disk)")
+    for t in args.topics or []:
+        if not t.startswith("/"):
+            raise DrillstringError(f"--topics {t!r}: topic names must be absolute (start with '/')")
+
+
+def qos_from_rclpy(profile) -> Qos:
+    def ns(d) -> int:
+        return int(d.nanoseconds)
+
+    return Qos(history=profile.history.name.lower(), depth=int(profile.depth),
+               reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
+               deadline_ns=ns(profile.deadline), lifespan_ns=ns(profile.lifespan),
+               liveliness=profile.liveliness.name.lower(),
+               liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _hash_text(h) -> str:
+    try:
+        value = bytes(h.value)
+        if h.version == 1 and len(value) == 32 and any(value):
+            return "RIHS01_" + value.hex()
+    except Exception:  # noqa: BLE001 - absent or unknown form: fall back to the installed .json
+        pass
+    return ""
+
+
+def get_message(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not in the PyPI wheels)."""
+    import importlib
+
+    pkg, sub, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
+
+
+def make_node(writer: BagWriter, args):
+    """The recorder node (rclpy must be initialised)."""
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    class Recorder(Node):
+        def __init__(self):
+            super().__init__("recorder", namespace=interfaces.NAMESPACE)
+            self.writer = writer
+            self.explicit = set(args.topics or [])
+            self.record_all = args.all
+            self.subs = {}
+            self.failed: set[str] = set()
+            self.count = 0
+            self.create_timer(args.discovery_period, self.discover)
+            self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.writer.maybe_flush)
+            self.discover()
+
+        def wanted(self, topic: str) -> bool:
+            if self.explicit:
+                return topic in self.explicit
+            return self.record_all or default_selection(topic)
+
+        def discover(self) -> None:
+            for topic, types in self.get_topic_names_and_types():
+                if topic in self.subs or topic in self.failed or not self.wanted(topic):
+                    continue
+                pubs = self.get_publishers_info_by_topic(topic)
+                if not pubs:
+                    continue  # as rosbag2: subscribe once a publisher offers its QoS
+                type_name = types[0]
+                if len(types) > 1:
+                    self.get_logger().warning(f"topic {topic} has several types {types}: recording {type_name}")
+                try:
+                    msg_type = get_message(type_name)
+                except (AttributeError, ModuleNotFoundError, ValueError) as exc:
+                    self.get_logger().error(f"cannot record {topic}: type {type_name} not installed ({exc})")
+                    self.failed.add(topic)
+                    continue
+                offered = [qos_from_rclpy(p.qos_profile) for p in pubs]
+                hashes = {_hash_text(p.topic_type_hash) for p in pubs} - {""}
+                try:
+                    self.writer.add_topic(topic, type_name, offered,
+                                          type_hash_=hashes.pop() if len(hashes) == 1 else None)
+                except BagError as exc:
+                    self.get_logger().error(f"cannot record {topic}: {exc}")
+                    self.failed.add(topic)
+                    continue
+                reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+                latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+                qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+                                 reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+                self.subs[topic] = self.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+                self.get_logger().info(f"Subscribed to topic '{topic}' ({type_name}, "
+                                       f"{'reliable' if reliable else 'best_effort'})")
+
+        def _callback(self, topic: str):
+            write = self.writer.write
+            clock = self.get_clock()
+
+            def on_message(data, info):
+                write(topic, data, clock.now().nanoseconds, info.get("source_timestamp") or None)
+                self.count += 1
+
+            return on_message
+
+    return Recorder()
+
+
+def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(prog).parse_args(remove_ros_args([prog, *argv])[1:])
+    try:
+        _check_args(args)
+        if args.output is None:
+            args.output = time.strftime("drillstring_%Y_%m_%d-%H_%M_%S")
+        writer = BagWriter(args.output, compression=args.compression,
+                           flush_interval_s=args.flush_interval, max_duration_s=args.max_bag_duration,
+                           max_size_bytes=args.max_bag_size)
+    except DrillstringError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+
+    def on_signal(signum, _frame):
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    extra = ["--ros-args", "-p", "use_sim_time:=true"] if args.use_sim_time else []
+    rclpy.init(args=[prog, *argv, *extra], signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = make_node(writer, args)
+        log = node.get_logger()
+        log.info(f"Recording to '{writer.dir}'" + (" (all topics)" if args.all else
+                 f" (topics {', '.join(args.topics)})" if args.topics else
+                 " (/drillstring/*, /clock, /diagnostics)"))
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        t_end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
+        while not stop.is_set() and time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.05)
+        # take what is already queued, then finish the file
+        deadline = time.monotonic() + 0.5
+        while time.monotonic() < deadline:
+            before = node.count
+            executor.spin_once(timeout_sec=0.01)
+            if node.count == before:
+                break
+        info = writer.close()
+        log.info(f"Recording stopped: {info['message_count']} messages on "
+                 f"{len(info['topics_with_message_count'])} topics in '{writer.dir}'")
+        return 0
+    except BagError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        try:
+            writer.close()
+        except Exception as exc:  # noqa: BLE001 - report, never lose the traceback-free exit
+            print(f"{prog}: error: finishing the bag failed: {exc}", file=sys.stderr)
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
