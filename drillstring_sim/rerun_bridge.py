@@ -1,0 +1,239 @@
+"""``rerun_bridge``: stream a running plant to Rerun, headless by default.
+
+    ros2 run drillstring rerun_bridge --save run.rrd
+    ros2 run drillstring rerun_bridge --serve            # gRPC server on 127.0.0.1:9876
+    ros2 run drillstring rerun_bridge --connect rerun+http://HOST:9876/proxy
+
+Subscribes to the topic contract (:mod:`drillstring_sim.interfaces`):
+``joint_states`` gives θ_r, ω_r, T_m, θ_b, ω_b, T_fb (and θ_br, ω_br) with
+its ``header.stamp`` as ``sim_time``; the stampless topics ``bit/acceleration``,
+``bit/drive_torque``, ``bit/stuck``, ``turntable/torque_cmd`` and
+``turntable/velocity_cmd`` are paired with the newest joint_states published
+before them (see :class:`drillstring_sim.rerun_log.Assembler`).  The other
+Float64 quantity topics duplicate joint_states and are not subscribed.
+Rows are buffered and sent every ``flush_period_s`` (wall clock) with
+``send_columns``.  SIGINT/SIGTERM flush and close the recording; the
+``.rrd`` is written as it goes, so a killed bridge leaves a readable prefix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import math
+import os
+import sys
+from pathlib import Path
+
+from drillstring_sim import interfaces
+from drillstring_sim.errors import ConfigError, ParameterError
+
+DESCRIPTION = __doc__.split("\n\n")[0].strip("` ") + "."
+
+STAMPLESS_TOPICS = {
+    "alpha_b": (interfaces.QUANTITY_TOPICS["alpha_b"], "float"),
+    "T_eb": (interfaces.QUANTITY_TOPICS["T_eb"], "float"),
+    "stuck": (interfaces.STUCK, "bool"),
+    "torque_cmd": (interfaces.TORQUE_CMD, "float"),
+    "velocity_cmd": (interfaces.VELOCITY_CMD, "float"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="rerun_bridge",
+        description="Log the drillstring plant's topics to Rerun on the sim_time timeline "
+                    "(headless: no viewer is started unless --spawn is given).",
+        epilog="At least one of --save, --serve, --connect, --spawn is required; they combine. "
+               "ROS arguments follow --ros-args (e.g. -p flush_period_s:=0.05, -r __ns:=/other). "
+               "Entities, timeline and blueprint: docs/rerun.md.")
+    p.add_argument("--save", metavar="FILE.rrd", help="write the recording to this .rrd file "
+                   "(written continuously; complete on SIGINT/SIGTERM)")
+    p.add_argument("--serve", action="store_true",
+                   help="host a gRPC server a remote viewer connects to (prints its URL)")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="interface --serve listens on (default 127.0.0.1: this host only; "
+                        "0.0.0.0 = every IPv4 interface)")
+    p.add_argument("--port", type=int, default=9876, help="TCP port of --serve (default 9876)")
+    p.add_argument("--connect", metavar="URL",
+                   help="push to a running viewer or server, e.g. rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--spawn", action="store_true", help="start a local Rerun viewer (needs a display)")
+    return p
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    args = build_parser().parse_args(argv)
+    if not (args.save or args.serve or args.connect or args.spawn):
+        raise ParameterError("no output: give --save FILE.rrd, --serve, --connect URL or --spawn")
+    if args.save:
+        path = Path(args.save)
+        if path.suffix != ".rrd":
+            raise ParameterError(f"--save {args.save!r}: the file name must end in .rrd")
+        if not path.parent.resolve().is_dir():
+            raise ConfigError(f"--save {args.save!r}: directory {str(path.parent)!r} does not exist")
+        if path.is_dir():
+            raise ConfigError(f"--save {args.save!r}: is a directory")
+    if not 1 <= args.port <= 65535:
+        raise ParameterError(f"--port {args.port}: must be in 1..65535")
+    try:
+        ipaddress.ip_address(args.bind)
+    except ValueError:
+        raise ParameterError(f"--bind {args.bind!r}: not an IP address (e.g. 127.0.0.1, 0.0.0.0, ::)") from None
+    if args.connect and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        raise ParameterError(f"--connect {args.connect!r}: expected rerun+http://HOST:PORT/proxy")
+    return args
+
+
+def serve_url(bind: str, port: int) -> str:
+    host = bind
+    if bind in ("0.0.0.0", "::"):
+        host = "HOST"  # any of this machine's addresses
+    elif ":" in bind:
+        host = f"[{bind}]"
+    return f"rerun+http://{host}:{port}/proxy"
+
+
+def open_sinks(args, recording_id: str | None = None):
+    """A RecordingStream with the requested sinks and the default blueprint."""
+    import rerun as rr
+
+    from drillstring_sim import rerun_log
+
+    rec = rerun_log.open_recording(recording_id=recording_id)
+    sinks = []
+    if args.save:
+        sinks.append(rr.FileSink(str(args.save)))
+    if args.serve:
+        sinks.append(rr.GrpcServerSink(bind_ip=args.bind, port=args.port))
+    if args.connect:
+        sinks.append(rr.GrpcSink(args.connect))
+    if sinks:
+        rec.set_sinks(*sinks, default_blueprint=rerun_log.blueprint())
+    if args.spawn:
+        rec.spawn(default_blueprint=rerun_log.blueprint())
+    rerun_log.log_styles(rec)
+    return rec
+
+
+def _node_class():
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    from drillstring_sim.rerun_log import Assembler
+
+    class RerunBridge(Node):
+        """Subscribes to the contract's topics and forwards batches to a RecordingStream."""
+
+        def __init__(self, rec, **kwargs):
+            super().__init__("rerun_bridge", namespace=interfaces.NAMESPACE, **kwargs)
+            self.rec = rec
+            flush = self.declare_parameter("flush_period_s", 0.1).value
+            depth = self.declare_parameter("queue_depth", 2000).value
+            if not isinstance(flush, (int, float)) or not (math.isfinite(flush) and 0 < flush <= 10):
+                raise ParameterError(f"flush_period_s={flush!r}: must be in (0, 10] s")
+            if not isinstance(depth, int) or depth < 1:
+                raise ParameterError(f"queue_depth={depth!r}: must be an integer >= 1")
+            # BEST_AVAILABLE: reliable if every publisher is, else best effort (never incompatible).
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                             reliability=ReliabilityPolicy.BEST_AVAILABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+            self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
+            self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos)
+            for quantity, (topic, kind) in STAMPLESS_TOPICS.items():
+                msg_type = Bool if kind == "bool" else Float64
+                self.create_subscription(msg_type, topic, self._make_scalar_cb(quantity), qos)
+            self._warned_js = False
+            self.timer = self.create_timer(flush, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.get_logger().info(
+                f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
+                f"on timeline 'sim_time' (flush every {flush} s)")
+
+        def _on_joint_state(self, msg, info):
+            stamp = msg.header.stamp
+            ok = self.assembler.joint_state(stamp.sec * 1_000_000_000 + stamp.nanosec, info["source_timestamp"],
+                                            msg.name, msg.position, msg.velocity, msg.effort)
+            if not ok and not self._warned_js:
+                self._warned_js = True
+                self.get_logger().warning(
+                    f"{interfaces.JOINT_STATES}: message without joints {interfaces.JOINT_NAMES} "
+                    f"(name={list(msg.name)}) ignored; further ones are counted silently")
+
+        def _make_scalar_cb(self, quantity):
+            scalar = self.assembler.scalar
+
+            def callback(msg, info):
+                scalar(quantity, info["source_timestamp"], msg.data)
+
+            return callback
+
+        def flush(self, final: bool = False):
+            self.assembler.flush(self.rec, final=final)
+
+        def close(self):
+            """Flush every buffered row and close the recording (idempotent)."""
+            if self.rec is None:
+                return
+            self.flush(final=True)
+            a = self.assembler
+            self.rec.flush()
+            self.rec.disconnect()
+            self.rec = None
+            self.get_logger().info(
+                f"closed recording: {a.rows['omega_b']} joint_states rows, "
+                + ", ".join(f"{q} {a.rows[q]}" for q in STAMPLESS_TOPICS)
+                + (f"; {a.unpaired} stampless samples before the first joint_states dropped" if a.unpaired else "")
+                + (f"; {a.bad_joint_states} joint_states without the plant's joints ignored"
+                   if a.bad_joint_states else ""))
+
+    return RerunBridge
+
+
+def main(argv: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.utilities import remove_ros_args
+
+    from drillstring_sim.errors import DrillstringError
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    own = remove_ros_args(["rerun_bridge", *argv])[1:]
+    try:
+        args = parse_args(own)
+    except DrillstringError as exc:
+        print(f"rerun_bridge: error: {exc}", file=sys.stderr)
+        return 2
+    rclpy.init(args=["rerun_bridge", *argv])
+    node = None
+    try:
+        rec = open_sinks(args)
+        if args.serve:
+            print(f"rerun_bridge: serving gRPC on {args.bind}:{args.port}; connect a viewer with: "
+                  f"rerun {serve_url(args.bind, args.port)}", flush=True)
+        node = _node_class()(rec)
+        if args.save:
+            node.get_logger().info(f"saving to {os.path.abspath(args.save)}")
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    except DrillstringError as exc:
+        print(f"rerun_bridge: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"rerun_bridge: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

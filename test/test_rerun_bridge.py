@@ -1,0 +1,235 @@
+"""The live Rerun bridge against a test-local publisher of the topic contract.
+
+Run as a script (``python test/test_rerun_bridge.py --publish ...``) this file
+is that publisher: it simulates a case offline on the core and publishes its
+rows on the contract's topics (joint_states first in each step, like the
+plant), so the bridge can be checked sample for sample against the
+simulation.  ``bench/bench_rerun.py`` uses the same publisher.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rosutil import Processes, executable, ros_env, wait_for  # noqa: E402
+
+SELF = Path(__file__).resolve()
+
+
+def simulated(duration_s: float, dt: float, velocity_rad_s: float = 5.0):
+    """Sustained stick-slip: prescribed turntable velocity (the paper's §3.2 case)."""
+    from drillstring_sim.parameters import PlantParameters
+    from drillstring_sim.simulation import simulate
+
+    return simulate(PlantParameters(), duration_s, drive_mode="velocity", command=velocity_rad_s, dt=dt)
+
+
+def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_subs: int) -> int:
+    """Publish a simulation's rows on the contract's topics at ``rate_hz`` rows per wall second."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    from drillstring_sim import interfaces
+
+    res = simulated(duration_s, dt)
+    rclpy.init()
+    node = rclpy.create_node("fake_plant", namespace=interfaces.NAMESPACE)
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    js_pub = node.create_publisher(JointState, interfaces.JOINT_STATES, qos)
+    pubs = {q: node.create_publisher(Float64, interfaces.QUANTITY_TOPICS[q], qos) for q in ("alpha_b", "T_eb")}
+    stuck_pub = node.create_publisher(Bool, interfaces.STUCK, qos)
+    cmd_pub = node.create_publisher(Float64, interfaces.TORQUE_CMD, qos)
+    all_pubs = [js_pub, stuck_pub, cmd_pub, *pubs.values()]
+    deadline = time.monotonic() + wait_s
+    while any(p.get_subscription_count() < expect_subs for p in all_pubs):
+        if time.monotonic() > deadline:
+            print("fake_plant: no subscriber", file=sys.stderr)
+            return 1
+        time.sleep(0.01)
+    time.sleep(0.3)  # let the subscriber's side of the match complete as well
+    js = JointState()
+    js.name = list(interfaces.JOINT_NAMES)
+    f = Float64()
+    b = Bool()
+    t_ns = np.rint(res.t * 1e9).astype(np.int64)
+    start = time.perf_counter()
+    for i in range(len(t_ns)):
+        js.header.stamp.sec, js.header.stamp.nanosec = divmod(int(t_ns[i]), 1_000_000_000)
+        js.position = [float(res.theta_r[i]), float(res.theta_b[i])]
+        js.velocity = [float(res.omega_r[i]), float(res.omega_b[i])]
+        js.effort = [float(res.T_m[i]), float(res.T_fb[i])]
+        js_pub.publish(js)
+        for q, p in pubs.items():
+            f.data = float(getattr(res, q)[i])
+            p.publish(f)
+        b.data = bool(res.stuck[i])
+        stuck_pub.publish(b)
+        f.data = float(res.T_m[i])
+        cmd_pub.publish(f)
+        delay = start + (i + 1) / rate_hz - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+    print(f"fake_plant: published {len(t_ns)} rows in {time.perf_counter() - start:.3f} s", flush=True)
+    time.sleep(0.5)  # keep the writer alive while reliable samples are acknowledged
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+def start_publisher(procs: Processes, duration_s: float, dt: float, rate_hz: float, wait_s: float = 20.0):
+    return procs.start("fake_plant", [sys.executable, str(SELF), "--publish", "--duration", str(duration_s),
+                                      "--dt", str(dt), "--rate", str(rate_hz), "--wait", str(wait_s)])
+
+
+# --- tests ------------------------------------------------------------------------------------
+
+DURATION, DT, RATE = 14.0, 0.01, 1000.0  # 1401 rows covering two stick-slip cycles, at 1 kHz
+
+
+def _rows(path, entity):
+    from drillstring_sim.rerun_log import read_rrd
+
+    try:
+        return len(read_rrd(path).get(entity, ((), ()))[0])
+    except Exception:  # file still being created
+        return 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
+    from drillstring_sim.rerun_log import has_blueprint, is_complete, read_rrd, seconds_to_ns
+
+    out = tmp_path / "live.rrd"
+    res = simulated(DURATION, DT)
+    n = len(res.t)
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out),
+                                        "--ros-args", "-p", "flush_period_s:=0.05"])
+        pub = start_publisher(procs, DURATION, DT, RATE)
+        assert pub.wait(timeout=60) == 0, procs.log("fake_plant")
+        try:
+            wait_for(lambda: _rows(out, "velocities/omega_b") >= n, 20, what=f"all {n} rows in the .rrd")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}: got {_rows(out, 'velocities/omega_b')}\n{procs.log('bridge')}") from None
+        assert not is_complete(out)  # still being written
+        bridge.send_signal(sig)
+        assert bridge.wait(timeout=20) == 0, procs.log("bridge")
+        log = procs.log("bridge")
+    assert "closed recording" in log, log
+    assert is_complete(out)  # footer written: flushed and closed
+    data = read_rrd(out)
+    t_ref = seconds_to_ns(res.t)
+    # joint_states quantities: exact values at exact stamps
+    for q, entity in [("omega_r", "velocities/omega_r"), ("omega_b", "velocities/omega_b"),
+                      ("theta_r", "angles/theta_r"), ("theta_b", "angles/theta_b"),
+                      ("T_m", "torques/T_m"), ("T_fb", "torques/T_fb"),
+                      ("theta_br", "relative/theta_br"), ("omega_br", "relative/omega_br")]:
+        t, v = data[entity]
+        np.testing.assert_array_equal(t, t_ref, err_msg=entity)
+        np.testing.assert_allclose(v, getattr(res, q), rtol=0, atol=1e-12 * (1 + np.abs(getattr(res, q))).max(),
+                                   err_msg=entity)
+    # stampless topics: every sample, paired with the joint_states of its step
+    for q, entity in [("alpha_b", "acceleration/alpha_b"), ("T_eb", "torques/T_eb"),
+                      ("stuck", "phase/stuck"), ("T_m", "torques/torque_cmd")]:
+        t, v = data[entity]
+        np.testing.assert_array_equal(t, t_ref, err_msg=entity)
+        np.testing.assert_array_equal(v, np.asarray(getattr(res, q), dtype=float), err_msg=entity)
+    assert res.stuck.any() and not res.stuck.all()  # the window has both phases
+    t, seg = data["phase_plane/trajectory"]
+    np.testing.assert_array_equal(t, t_ref)
+    np.testing.assert_allclose(seg[:, 1, 0], res.theta_br, rtol=1e-6, atol=1e-6)  # float32 in Rerun
+    np.testing.assert_allclose(seg[1:, 0, 1], res.omega_br[:-1], rtol=1e-6, atol=1e-6)
+    assert has_blueprint(out)
+
+
+def test_killed_bridge_leaves_readable_prefix(tmp_path):
+    from drillstring_sim.rerun_log import is_complete, read_rrd, seconds_to_ns
+
+    out = tmp_path / "killed.rrd"
+    duration, dt, rate = 20.0, 0.01, 200.0  # 10 s of publishing; the bridge is killed midway
+    res = simulated(duration, dt)
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out),
+                                        "--ros-args", "-p", "flush_period_s:=0.05"])
+        start_publisher(procs, duration, dt, rate)
+        wait_for(lambda: _rows(out, "velocities/omega_b") >= 200, 30, what="some rows in the .rrd")
+        bridge.send_signal(signal.SIGKILL)
+        bridge.wait(timeout=10)
+    assert not is_complete(out)
+    data = read_rrd(out)
+    t, v = data["velocities/omega_b"]
+    assert len(t) >= 200
+    k = len(t)
+    assert k < len(res.t)
+    np.testing.assert_array_equal(t, seconds_to_ns(res.t[:k]))
+    np.testing.assert_array_equal(v, res.omega_b[:k])
+
+
+def test_bad_arguments_give_one_line_and_status_2(tmp_path):
+    for argv, word in [([], "--save"), (["--save", str(tmp_path / "x.txt")], "x.txt"),
+                       (["--save", str(tmp_path / "nodir" / "x.rrd")], "nodir"),
+                       (["--serve", "--port", "70000"], "70000"), (["--serve", "--bind", "localhost!"], "localhost!"),
+                       (["--connect", "http://x"], "http://x")]:
+        p = subprocess.run([executable("rerun_bridge"), *argv], capture_output=True, text=True, timeout=60,
+                           env=ros_env())
+        assert p.returncode == 2, (argv, p.stderr)
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and word in lines[0] and "Traceback" not in p.stderr, (argv, p.stderr)
+
+
+def test_help_names_headless_modes():
+    p = subprocess.run([executable("rerun_bridge"), "--help"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0
+    for word in ("--save", "--serve", "--bind", "--connect", "127.0.0.1"):
+        assert word in p.stdout
+
+
+def _listening(port: int) -> set[str]:
+    """Local addresses (hex as in /proc/net/tcp) listening on ``port``."""
+    addrs = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            addr, p = fields[1].rsplit(":", 1)
+            if int(p, 16) == port and fields[3] == "0A":
+                addrs.add(addr)
+    return addrs
+
+
+def test_serve_listens_on_localhost_only_and_prints_url(tmp_path):
+    port = 20000 + (hash(str(tmp_path)) % 20000)
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        procs.start("bridge", [executable("rerun_bridge"), "--serve", "--port", str(port)])
+        wait_for(lambda: "rerun+http://127.0.0.1:" in procs.log("bridge"), 30, what="URL printed")
+        addrs = wait_for(lambda: _listening(port), 10, what="port listening")
+    assert addrs == {"0100007F"}, addrs  # 127.0.0.1 only
+    assert f"rerun+http://127.0.0.1:{port}/proxy" in procs.log("bridge")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--publish", action="store_true", required=True)
+    ap.add_argument("--duration", type=float, default=DURATION)
+    ap.add_argument("--dt", type=float, default=DT)
+    ap.add_argument("--rate", type=float, default=RATE)
+    ap.add_argument("--wait", type=float, default=20.0)
+    ap.add_argument("--subscribers", type=int, default=1)
+    a = ap.parse_args()
+    sys.exit(publish(a.duration, a.dt, a.rate, a.wait, a.subscribers))
