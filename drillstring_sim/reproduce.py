@@ -593,7 +593,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run every case of the paper's sections 3 and 4 offline (numpy core, no ROS) and write "
                     "DIR/report.md (claims: paper vs measured, holds or not, what it depends on), DIR/claims.json "
                     "and one PNG per paper figure (fig2.png ... fig16.png).",
-        epilog="Example: drillstring reproduce --out out   (takes a few seconds)",
+        epilog="Only report.md, claims.json and fig2.png ... fig16.png in DIR are (over)written; nothing else "
+               "there is touched. Example: drillstring reproduce --out out   (takes a few seconds)",
     )
     ap.add_argument("--out", metavar="DIR", default="out", help="output directory (default: out)")
     ap.add_argument("--strict", action="store_true",
