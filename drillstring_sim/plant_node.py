@@ -1,0 +1,695 @@
+"""The drill-string plant as a ROS 2 node (``/drillstring/plant``).
+
+A thin shell around the core: every :class:`PlantParameters` and
+:class:`PlantSettings` field is a ROS parameter, the state is advanced once
+per control period by :func:`drillstring_sim.integrator.advance` (the same
+function the offline :func:`~drillstring_sim.simulation.simulate` uses), and
+each period's state is published on the topics of
+:mod:`drillstring_sim.interfaces`.  The contract is ``docs/interfaces.md``.
+
+Clocking (parameter ``clock_mode``):
+
+* ``realtime``: a monotonic deadline loop paces the steps at
+  ``rate_hz × real_time_factor`` of the wall clock; incoming commands are
+  handled while waiting for the next deadline; late steps are counted.
+* ``lockstep``: after publishing state k the plant waits for a command
+  received after that publication, then integrates step k+1.  A closed loop
+  is deterministic and runs as fast as the round trip allows.
+
+The loop is a plain ``while`` around ``executor.spin_once()``: rclpy timers
+are too coarse and jittery at 1 kHz (see ``bench/bench_realtime.py``).
+
+Run ``plant_node --help`` for the parameters.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import replace
+
+from drillstring_sim import interfaces as ifc
+from drillstring_sim.errors import ParameterError
+from drillstring_sim.integrator import advance, classify
+from drillstring_sim.model import outputs
+from drillstring_sim.parameters import UNITS as MODEL_UNITS
+from drillstring_sim.parameters import PlantParameters
+from drillstring_sim.plant_settings import CHOICES, PlantSettings
+
+MODEL_DESCRIPTIONS = {
+    "J_r": "turntable (top-drive) moment of inertia",
+    "J_b": "BHA moment of inertia",
+    "k": "equivalent torsional stiffness of the string",
+    "c": "equivalent torsional damping of the string",
+    "c_r": "drilling-fluid viscous damping at the turntable",
+    "c_b": "drilling-fluid viscous damping at the BHA",
+    "W_ob": "weight on bit",
+    "R_b": "bit radius",
+    "mu_sb": "static friction coefficient",
+    "mu_cb": "Coulomb (dynamic) friction coefficient",
+    "D_v": "zero-velocity band of the Karnopp model",
+    "gamma": "Stribeck decay constant",
+    "v_f": "Stribeck reference velocity",
+}
+SETTING_DESCRIPTIONS = {
+    "drive_mode": ("torque: turntable driven by a motor torque; velocity: prescribed turntable speed", ""),
+    "torque_nm": ("open-loop motor torque until the first torque command arrives", "N·m"),
+    "velocity_rad_s": ("open-loop turntable velocity until the first velocity command arrives", "rad/s"),
+    "rate_hz": ("control and publication rate (one integration period = 1/rate_hz)", "Hz"),
+    "max_step_s": ("longest RK4 sub-step inside one control period", "s"),
+    "clock_mode": ("realtime: paced by the wall clock; lockstep: waits for a command after each state", ""),
+    "real_time_factor": ("simulated seconds per wall-clock second in realtime mode", "1"),
+    "command_timeout_s": ("wall-clock silence after which command_fallback applies", "s"),
+    "command_fallback": ("zero: motor torque (or velocity) 0 on timeout; hold: keep the last command", ""),
+    "max_torque_nm": ("torque commands beyond +/- this are clamped (and counted)", "N·m"),
+}
+#: Node-only parameters (not part of the core): name -> (default, description).
+NODE_PARAMETERS = {
+    "quantities_rate_hz": (100.0, "rate of the per-quantity Float64 topics and bit/stuck [Hz] "
+                                  "(at most rate_hz; joint_states always runs at rate_hz)"),
+    "clock_rate_hz": (1000.0, "rate of /clock [Hz] (at most rate_hz)"),
+    "expect_controller": (True, "lockstep: wait for a command after each state (false: run open loop "
+                                "as fast as possible)"),
+    "step_periods": (1, "number of control periods the ~/step service advances"),
+    "start_paused": (False, "start paused (use the ~/resume or ~/step services)"),
+}
+SYNC_REPUBLISH_S = 0.1  # lockstep handshake: re-publish the waiting state this often [s]
+SYNC_GRACE_S = 0.2  # lockstep handshake: drain answers to duplicates this long [s]
+STREAM_DEPTH = 1000  # history of the per-period topics (1 s at 1 kHz)
+JITTER_BIN_S = 10e-6
+JITTER_BINS = 10000  # 10 µs bins up to 100 ms
+
+
+def _help() -> str:
+    lines = [
+        "usage: plant_node [--ros-args --params-file FILE.yaml -p NAME:=VALUE ...]",
+        "",
+        "The drill-string plant (node /drillstring/plant): integrates the 2-DOF torsional",
+        "stick-slip model once per control period and publishes its state (docs/interfaces.md).",
+        "",
+        "model parameters (paper Table 1):",
+    ]
+    defaults = PlantParameters()
+    for name in PlantParameters.names():
+        lines.append(f"  {name:<20} {getattr(defaults, name):<10g} {MODEL_DESCRIPTIONS[name]} [{MODEL_UNITS[name]}]")
+    lines.append("drive and clock settings:")
+    settings = PlantSettings()
+    for name in PlantSettings.names():
+        text, unit = SETTING_DESCRIPTIONS[name]
+        value = getattr(settings, name)
+        choices = f" ({' | '.join(CHOICES[name])})" if name in CHOICES else ""
+        lines.append(f"  {name:<20} {value!s:<10} {text}{choices}{f' [{unit}]' if unit else ''}")
+    lines.append("node parameters:")
+    for name, (value, text) in NODE_PARAMETERS.items():
+        lines.append(f"  {name:<20} {value!s:<10} {text}")
+    lines += [
+        "",
+        f"publishes  {ifc.JOINT_STATES} (sensor_msgs/JointState, joints turntable, bit), the Float64",
+        f"           quantities under {ifc.NAMESPACE}/, {ifc.STUCK}, {ifc.CLOCK}, {ifc.DIAGNOSTICS} (1 Hz)",
+        f"subscribes {ifc.TORQUE_CMD} [N·m], {ifc.VELOCITY_CMD} [rad/s] (std_msgs/Float64)",
+        "services   ~/reset ~/pause ~/resume ~/step (std_srvs/Trigger)",
+        "",
+        "example: plant_node --ros-args --params-file config/fig12.yaml -p clock_mode:=lockstep",
+    ]
+    return "\n".join(lines)
+
+
+def _unit(name: str) -> str:
+    if name in MODEL_UNITS:
+        return MODEL_UNITS[name]
+    return SETTING_DESCRIPTIONS.get(name, ("", ""))[1]
+
+
+class _Histogram:
+    """Fixed-bin histogram of durations (cheap enough for every step)."""
+
+    def __init__(self) -> None:
+        self.counts = [0] * (JITTER_BINS + 1)
+        self.n = 0
+        self.max = 0.0
+
+    def add(self, value: float) -> None:
+        i = int(value / JITTER_BIN_S) if value > 0.0 else 0
+        self.counts[i if i < JITTER_BINS else JITTER_BINS] += 1
+        self.n += 1
+        if value > self.max:
+            self.max = value
+
+    def quantile(self, q: float) -> float:
+        if not self.n:
+            return 0.0
+        target = q * self.n
+        acc = 0
+        for i, c in enumerate(self.counts):
+            acc += c
+            if acc >= target:
+                return (i + 1) * JITTER_BIN_S if i < JITTER_BINS else self.max
+        return self.max
+
+
+def _finite(x) -> bool:
+    return all(map(math.isfinite, x))
+
+
+def _stamp(msg_stamp, t: float) -> None:
+    ns = int(round(t * 1e9))
+    msg_stamp.sec, msg_stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+def build_node():
+    """Create the plant node (imports rclpy lazily so ``--help`` is instant)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+    from std_srvs.srv import Trigger
+
+    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    # A reliable writer drops its oldest unacknowledged samples once its history is full, so the
+    # full-rate streams keep a deep history: a recorder may lag by this many samples and lose none.
+    deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+    class PlantNode(Node):
+        def __init__(self) -> None:
+            super().__init__(ifc.PLANT_NODE, namespace=ifc.NAMESPACE)
+            self._declare()
+            self._read_start_parameters()  # raises ParameterError
+            self.state = classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.settings.drive_mode,
+                                  self.settings.open_loop_command)
+            self.k = 0  # steps since the time base
+            self.t_base = 0.0
+            self.t = 0.0
+            self.u = self.settings.open_loop_command
+            # commands: latest valid value per kind, wall time of arrival, sequence numbers
+            self.cmd = {"torque": None, "velocity": None}
+            self.cmd_wall = {"torque": None, "velocity": None}
+            self.cmd_seq = 0  # commands (valid or rejected) of the active kind
+            self.cmd_pub_index = -1  # publication index current when the last active command arrived
+            self.rejected = 0
+            self.clamped = 0
+            self.fallback_active = False
+            self.controller_lost = False
+            self.ever_commanded = False
+            self.fault: str | None = None
+            self.paused = bool(self.get_parameter("start_paused").value)
+            self.pending_steps = 0
+            self.publications = 0
+            self.pub_wall = 0.0
+            # statistics
+            self.jitter = _Histogram()
+            self.window_jitter = _Histogram()
+            self.latency = _Histogram()
+            self.late_steps = 0
+            self.steps_total = 0
+            self.resyncs = 0
+            self.commands_on_time = 0
+            self.commands_stale = 0
+            self.rate_window = (time.monotonic(), 0.0)
+            self.achieved_rtf = 0.0
+            self.waiting_since: float | None = None
+            self.sync_needed = True
+            self.sync_until: float | None = None
+            self.cmd_seq_at_pub = 0
+            self._rebase = True
+
+            self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, deep)
+            self.pub_quantities = {name: self.create_publisher(Float64, topic, deep)
+                                   for name, topic in ifc.QUANTITY_TOPICS.items()}
+            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, deep)
+            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, deep)
+            self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, reliable)
+            self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
+                                     reliable)
+            self.create_subscription(Float64, ifc.VELOCITY_CMD,
+                                     lambda m: self._on_command(m.data, "velocity"), reliable)
+            self.create_service(Trigger, "~/reset", self._srv_reset)
+            self.create_service(Trigger, "~/pause", self._srv_pause)
+            self.create_service(Trigger, "~/resume", self._srv_resume)
+            self.create_service(Trigger, "~/step", self._srv_step)
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+
+            self.msg_joints = JointState()
+            self.msg_joints.name = list(ifc.JOINT_NAMES)
+            self.msg_clock = Clock()
+            self.msg_float = Float64()
+            self.msg_bool = Bool()
+            self._msgs = (DiagnosticArray, DiagnosticStatus, KeyValue)
+            self._SetParametersResult = SetParametersResult
+            s = self.settings
+            self.get_logger().info(
+                f"plant ready: {s.clock_mode} at {s.rate_hz:g} Hz, drive_mode {s.drive_mode}, "
+                f"open-loop {'torque %g N·m' % s.torque_nm if s.drive_mode == 'torque' else 'velocity %g rad/s' % s.velocity_rad_s}"
+                f"{', paused' if self.paused else ''}")
+
+        # -- parameters -----------------------------------------------------
+        def _declare(self) -> None:
+            defaults = {**PlantParameters().as_dict(),
+                        **{n: getattr(PlantSettings(), n) for n in PlantSettings.names()}}
+            for name, value in defaults.items():
+                text = MODEL_DESCRIPTIONS.get(name) or SETTING_DESCRIPTIONS[name][0]
+                unit = _unit(name)
+                if name in CHOICES:
+                    text += f" ({' | '.join(CHOICES[name])})"
+                desc = ParameterDescriptor(description=f"{text}{f' [{unit}]' if unit else ''}",
+                                           dynamic_typing=True)
+                self.declare_parameter(name, value, desc)
+            for name, (value, text) in NODE_PARAMETERS.items():
+                self.declare_parameter(name, value, ParameterDescriptor(description=text, dynamic_typing=True))
+
+        def _read_start_parameters(self) -> None:
+            overrides = getattr(self, "_parameter_overrides", {})
+            known = set(PlantParameters.names()) | set(PlantSettings.names()) | set(NODE_PARAMETERS) | {
+                "use_sim_time", "start_type_description_service"}
+            unknown = sorted(set(overrides) - known)
+            if unknown:
+                raise ParameterError(f"unknown parameter {unknown[0]!r} for {ifc.NAMESPACE}/{ifc.PLANT_NODE} "
+                                     f"(see plant_node --help)")
+            values = {n: self.get_parameter(n).value for n in (*PlantParameters.names(), *PlantSettings.names())}
+            self.params = PlantParameters.from_mapping({n: values[n] for n in PlantParameters.names()})
+            self.settings = PlantSettings.from_mapping({n: values[n] for n in PlantSettings.names()})
+            node_values = {n: self.get_parameter(n).value for n in NODE_PARAMETERS}
+            self._apply_node_parameters(node_values, self.settings)
+
+        def _apply_node_parameters(self, values: dict, settings: PlantSettings) -> None:
+            for name in ("quantities_rate_hz", "clock_rate_hz"):
+                v = values[name]
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                    raise ParameterError(f"parameter {name}={v!r}: expected a number > 0 Hz")
+            for name in ("expect_controller", "start_paused"):
+                if not isinstance(values[name], bool):
+                    raise ParameterError(f"parameter {name}={values[name]!r}: expected true or false")
+            n = values["step_periods"]
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise ParameterError(f"parameter step_periods={n!r}: expected an integer >= 1")
+            self.expect_controller = values["expect_controller"]
+            self.step_periods = n
+            self.quantities_rate_hz = float(values["quantities_rate_hz"])
+            self.clock_rate_hz = float(values["clock_rate_hz"])
+            self._decimation(settings)
+
+        def _decimation(self, settings: PlantSettings) -> None:
+            self.q_every = max(1, int(round(settings.rate_hz / min(self.quantities_rate_hz, settings.rate_hz))))
+            self.clock_every = max(1, int(round(settings.rate_hz / min(self.clock_rate_hz, settings.rate_hz))))
+
+        def _on_set_parameters(self, parameters):
+            changes = {p.name: p.value for p in parameters}
+            try:
+                model = {k: v for k, v in changes.items() if k in PlantParameters.names()}
+                sets = {k: v for k, v in changes.items() if k in PlantSettings.names()}
+                params = PlantParameters.from_mapping(model, base=self.params) if model else self.params
+                settings = PlantSettings.from_mapping(sets, base=self.settings) if sets else self.settings
+                node_values = {n: changes.get(n, self.get_parameter(n).value) for n in NODE_PARAMETERS}
+                if any(n in changes for n in NODE_PARAMETERS):
+                    self._apply_node_parameters(node_values, settings)
+            except ParameterError as exc:
+                self.get_logger().warning(f"rejected parameter change: {exc}")
+                return self._SetParametersResult(successful=False, reason=str(exc))
+            if settings.rate_hz != self.settings.rate_hz:
+                self.t_base, self.k = self.t, 0
+                self._rebase = True
+            if settings.drive_mode != self.settings.drive_mode or settings.clock_mode != self.settings.clock_mode:
+                self._rebase = True
+            self.params, self.settings = params, settings
+            self._decimation(settings)
+            if changes.keys() - {"use_sim_time"}:
+                self.get_logger().info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
+            return self._SetParametersResult(successful=True)
+
+        # -- commands ---------------------------------------------------------
+        def _on_command(self, value: float, kind: str) -> None:
+            now = time.monotonic()
+            if kind == self.settings.drive_mode:
+                self.cmd_seq += 1
+                self.cmd_pub_index = self.publications
+                if self.pub_wall:
+                    self.latency.add(now - self.pub_wall)
+            if not math.isfinite(value):
+                self.rejected += 1
+                self.get_logger().warning(f"rejected non-finite {kind} command {value!r} "
+                                          f"({self.rejected} so far); the last valid command holds",
+                                          throttle_duration_sec=1.0)
+                return
+            if kind == "torque" and abs(value) > self.settings.max_torque_nm:
+                self.clamped += 1
+                self.get_logger().warning(f"torque command {value:g} N·m clamped to ±max_torque_nm="
+                                          f"{self.settings.max_torque_nm:g} ({self.clamped} so far)",
+                                          throttle_duration_sec=1.0)
+                value = math.copysign(self.settings.max_torque_nm, value)
+            self.cmd[kind] = value
+            self.cmd_wall[kind] = now
+            if kind == self.settings.drive_mode:
+                self.ever_commanded = True
+                if self.controller_lost:
+                    self.controller_lost = False
+                    self._rebase = True
+                    self.sync_needed = True
+                    self.waiting_since = None
+                    self.get_logger().info(f"commands on {self._cmd_topic()} are back: resuming")
+                if self.fallback_active:
+                    self.fallback_active = False
+                    self.get_logger().info("command received: fallback ended")
+
+        def _cmd_topic(self) -> str:
+            return ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
+
+        def _input(self, now: float) -> float:
+            """The input for the next period: command, open-loop value or fallback."""
+            s = self.settings
+            kind = s.drive_mode
+            value = self.cmd[kind]
+            if value is None:
+                return s.open_loop_command
+            age = now - self.cmd_wall[kind]
+            if age > s.command_timeout_s or self.controller_lost:
+                if not self.fallback_active:
+                    self.fallback_active = True
+                    self.get_logger().warning(
+                        f"no command on {self._cmd_topic()} for {age:.3f} s (command_timeout_s="
+                        f"{s.command_timeout_s:g}): applying command_fallback={s.command_fallback}")
+                return 0.0 if s.command_fallback == "zero" else value
+            return value
+
+        # -- services ---------------------------------------------------------
+        def _srv_reset(self, request, response):
+            self.state = classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.settings.drive_mode,
+                                  self.settings.open_loop_command)
+            self.k, self.t_base, self.t = 0, 0.0, 0.0
+            self.u = self.settings.open_loop_command
+            self.fault = None
+            self.cmd = {"torque": None, "velocity": None}
+            self.cmd_wall = {"torque": None, "velocity": None}
+            self.fallback_active = self.controller_lost = False
+            self.pending_steps = 0
+            self._rebase = True
+            self.waiting_since = None
+            self.sync_needed, self.sync_until = True, None
+            self.publish_state()
+            self.cmd_seq_at_pub = self.cmd_seq
+            self.get_logger().info("reset to t=0 s, state at rest")
+            response.success, response.message = True, "reset to t=0 s"
+            return response
+
+        def _srv_pause(self, request, response):
+            self.paused = True
+            self.pending_steps = 0
+            self.get_logger().info(f"paused at t={self.t:.6f} s")
+            response.success, response.message = True, f"paused at t={self.t:.6f} s"
+            return response
+
+        def _srv_resume(self, request, response):
+            was = self.paused
+            self.paused = False
+            self._rebase = True
+            self.get_logger().info(f"resumed at t={self.t:.6f} s")
+            response.success = True
+            response.message = f"resumed at t={self.t:.6f} s" if was else f"was running (t={self.t:.6f} s)"
+            return response
+
+        def _srv_step(self, request, response):
+            if not self.paused:
+                response.success, response.message = False, "not paused: call ~/pause first"
+                return response
+            self.pending_steps += self.step_periods
+            target = self.t + self.pending_steps * self.settings.period_s
+            response.success = True
+            response.message = f"stepping {self.pending_steps} period(s) to t={target:.6f} s"
+            return response
+
+        # -- publishing ---------------------------------------------------------
+        def publish_state(self) -> None:
+            s = self.settings
+            st = self.state
+            y = outputs(self.t, st.x, st.stuck, st.direction, self.u, self.params, s.drive_mode)
+            m = self.msg_joints
+            _stamp(m.header.stamp, self.t)
+            m.position = [y.theta_r, y.theta_b]
+            m.velocity = [y.omega_r, y.omega_b]
+            m.effort = [y.T_m, y.T_fb]
+            if self.publications % self.clock_every == 0:
+                _stamp(self.msg_clock.clock, self.t)
+                self.pub_clock.publish(self.msg_clock)
+            self.pub_wall = time.monotonic()
+            self.publications += 1
+            self.pub_joints.publish(m)
+            if (self.publications - 1) % self.q_every == 0:
+                f = self.msg_float
+                for name, pub in self.pub_quantities.items():
+                    f.data = float(getattr(y, name))
+                    pub.publish(f)
+                self.msg_bool.data = bool(y.stuck)
+                self.pub_stuck.publish(self.msg_bool)
+
+        def step(self, now: float) -> None:
+            s = self.settings
+            u = self._input(now)
+            if self.ever_commanded and not self.fallback_active:
+                if self.cmd_pub_index == self.publications:
+                    self.commands_on_time += 1
+                else:
+                    self.commands_stale += 1
+            new, _events = advance(self.state, u, s.period_s, self.params, s.drive_mode, s.max_step_s)
+            self.k += 1
+            t_new = self.t_base + self.k * s.period_s
+            if not _finite(new.x):
+                self.fault = (f"state became non-finite at t={t_new:.6f} s: theta_r, omega_r, theta_b, omega_b = "
+                              f"{new.x} (from {self.state.x} at t={self.t:.6f} s, input {u!r}); integration "
+                              f"stopped (call ~/reset)")
+                self.k -= 1
+                self.get_logger().error(self.fault)
+                self.publish_diagnostics()
+                return
+            self.state, self.u, self.t = new, u, t_new
+            self.steps_total += 1
+            self.publish_state()
+
+        def publish_diagnostics(self) -> None:
+            DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
+            now = time.monotonic()
+            w0, t0 = self.rate_window
+            if now > w0:
+                self.achieved_rtf = (self.t - t0) / (now - w0) if self.t >= t0 else 0.0
+            self.rate_window = (now, self.t)
+            s = self.settings
+            age = None
+            if self.cmd_wall[s.drive_mode] is not None:
+                age = now - self.cmd_wall[s.drive_mode]
+            j, wj = self.jitter, self.window_jitter
+            values = {
+                "sim_time_s": f"{self.t:.6f}",
+                "clock_mode": s.clock_mode,
+                "rate_hz": f"{s.rate_hz:g}",
+                "paused": str(self.paused).lower(),
+                "steps": str(self.steps_total),
+                "late_steps": str(self.late_steps),
+                "late_step_fraction": f"{self.late_steps / j.n:.6f}" if j.n else "0",
+                "resyncs": str(self.resyncs),
+                "step_jitter_p50_ms": f"{j.quantile(0.5) * 1e3:.3f}",
+                "step_jitter_p99_ms": f"{j.quantile(0.99) * 1e3:.3f}",
+                "step_jitter_max_ms": f"{j.max * 1e3:.3f}",
+                "step_jitter_window_p99_ms": f"{wj.quantile(0.99) * 1e3:.3f}",
+                "step_jitter_window_max_ms": f"{wj.max * 1e3:.3f}",
+                "achieved_real_time_factor": f"{self.achieved_rtf:.3f}",
+                "command_age_s": "never" if age is None else f"{age:.3f}",
+                "command_round_trip_p50_ms": f"{self.latency.quantile(0.5) * 1e3:.3f}",
+                "command_round_trip_p99_ms": f"{self.latency.quantile(0.99) * 1e3:.3f}",
+                "commands_on_time": str(self.commands_on_time),
+                "commands_stale": str(self.commands_stale),
+                "rejected_commands": str(self.rejected),
+                "clamped_commands": str(self.clamped),
+                "fallback_active": str(self.fallback_active).lower(),
+                "controller_lost": str(self.controller_lost).lower(),
+                "theta_r_rad": repr(self.state.x[0]),
+                "omega_r_rad_s": repr(self.state.x[1]),
+                "theta_b_rad": repr(self.state.x[2]),
+                "omega_b_rad_s": repr(self.state.x[3]),
+            }
+            self.window_jitter = _Histogram()
+            status = DiagnosticStatus()
+            status.name = f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}"
+            status.hardware_id = "drillstring"
+            if self.fault:
+                status.level, status.message = DiagnosticStatus.ERROR, self.fault
+            elif self.controller_lost or self.fallback_active:
+                status.level = DiagnosticStatus.WARN
+                status.message = f"no controller: command_fallback={s.command_fallback} applied"
+            elif self.waiting_since is not None and now - self.waiting_since > s.command_timeout_s:
+                status.level = DiagnosticStatus.WARN
+                status.message = f"lockstep: waiting for a command on {self._cmd_topic()}"
+            elif self.rejected or self.clamped:
+                status.level = DiagnosticStatus.WARN
+                status.message = f"{self.rejected} command(s) rejected, {self.clamped} clamped"
+            elif s.clock_mode == "realtime" and j.n and self.late_steps / j.n > 1e-3:
+                status.level = DiagnosticStatus.WARN
+                status.message = f"{self.late_steps} late steps ({self.late_steps / j.n:.3%})"
+            else:
+                status.level = DiagnosticStatus.OK
+                status.message = "paused" if self.paused else "running"
+            status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+            arr = DiagnosticArray()
+            _stamp(arr.header.stamp, self.t)
+            arr.status = [status]
+            self.pub_diag.publish(arr)
+
+        # -- main loop ------------------------------------------------------------
+        def run(self, executor) -> None:
+            spin = executor.spin_once
+            monotonic = time.monotonic
+            self._rebase = True
+            self.waiting_since = None
+            self.publish_state()
+            self.cmd_seq_at_pub = self.cmd_seq
+            next_diag = monotonic() + 1.0
+            sched_t0 = sched_k = 0
+            warned_at = None
+            while self.context.ok():
+                now = monotonic()
+                if now >= next_diag:
+                    self.publish_diagnostics()
+                    next_diag = now + 1.0
+                if self.fault is not None or (self.paused and self.pending_steps == 0):
+                    spin(timeout_sec=min(0.05, max(0.0, next_diag - now)))
+                    self._rebase = True
+                    self.waiting_since = None
+                    continue
+                s = self.settings
+                period = s.period_s
+                paced = s.clock_mode == "realtime" or self.controller_lost
+                if s.clock_mode == "lockstep" and self.expect_controller and not self.controller_lost:
+                    if self.waiting_since is None:
+                        self.waiting_since = now
+                    waited = now - self.waiting_since
+                    if self.sync_needed:
+                        # handshake (start, reset, controller back): re-publish the current state until a
+                        # controller answers, then let answers to the duplicates drain before stepping
+                        if self.cmd_seq == self.cmd_seq_at_pub:
+                            if now - self.pub_wall > SYNC_REPUBLISH_S:
+                                self.publish_state()
+                                self.cmd_seq_at_pub = self.cmd_seq
+                            if waited > s.command_timeout_s and (
+                                    warned_at is None or now - warned_at > max(5.0, s.command_timeout_s)):
+                                warned_at = now
+                                self.get_logger().warning(
+                                    f"lockstep: waiting for a controller on {self._cmd_topic()} "
+                                    f"({waited:.1f} s so far; set expect_controller:=false to run open loop)")
+                            spin(timeout_sec=0.02)
+                            continue
+                        if self.sync_until is None:
+                            self.sync_until = now + SYNC_GRACE_S
+                        if now < self.sync_until:
+                            spin(timeout_sec=self.sync_until - now)
+                            continue
+                        self.sync_needed = False
+                        self.sync_until = None
+                        self.get_logger().info(f"lockstep: controller answered after {waited:.2f} s; "
+                                               f"stepping from t={self.t:.6f} s")
+                    elif self.cmd_seq == self.cmd_seq_at_pub:
+                        # wait for the answer to the state just published
+                        if waited > s.command_timeout_s:
+                            self.controller_lost = True
+                            self._rebase = True
+                            self.get_logger().warning(
+                                f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the "
+                                f"state at t={self.t:.6f} s: controller lost, applying command_fallback="
+                                f"{s.command_fallback} at real-time pace until commands return")
+                            continue
+                        spin(timeout_sec=min(0.1, s.command_timeout_s - waited + 1e-3))
+                        continue
+                    self.waiting_since = None
+                    warned_at = None
+                elif paced:
+                    if self._rebase:
+                        sched_t0, sched_k = now, self.steps_total
+                        self._rebase = False
+                    deadline = sched_t0 + (self.steps_total + 1 - sched_k) * period / s.real_time_factor
+                    rem = deadline - now
+                    if rem > 0.0:
+                        spin(timeout_sec=min(rem, 0.1))
+                        continue
+                    late = -rem
+                    self.jitter.add(late)
+                    self.window_jitter.add(late)
+                    if late > period / s.real_time_factor:
+                        self.late_steps += 1
+                        if late > 0.1 + 10 * period / s.real_time_factor:
+                            # far behind: give up on catching up, restart the schedule
+                            self.resyncs += 1
+                            self._rebase = True
+                else:
+                    # lockstep open loop: as fast as possible, but keep serving callbacks
+                    spin(timeout_sec=0.0)
+                if self.pending_steps:
+                    self.pending_steps -= 1
+                self.step(monotonic())
+                # in lockstep, a command that arrived before this publication answers an older state
+                self.cmd_seq_at_pub = self.cmd_seq
+
+    return PlantNode
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    user_args = argv[1:]
+    if "--ros-args" in user_args:
+        user_args = user_args[:user_args.index("--ros-args")]
+    if any(a in ("-h", "--help") for a in user_args):
+        print(_help())
+        return 0
+    if user_args:
+        print(f"plant_node: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "
+              f"see --help)", file=sys.stderr)
+        return 2
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        # own SIGINT handling: the context stays valid for the last log line
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line
+        print(f"plant_node: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
+        return 2
+    node = None
+    code = 0
+    try:
+        PlantNode = build_node()
+        try:
+            node = PlantNode()
+        except ParameterError as exc:
+            rclpy.logging.get_logger(f"{ifc.NAMESPACE[1:]}.{ifc.PLANT_NODE}").error(str(exc))
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        node.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.get_logger().info(
+                f"stopped at t={node.t:.6f} s after {node.steps_total} steps "
+                f"(late {node.late_steps}, rejected commands {node.rejected}, clamped {node.clamped})")
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def make_executor():
+    """The events executor when this rclpy has it (faster spin_once), else the single-threaded one."""
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

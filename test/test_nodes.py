@@ -1,0 +1,328 @@
+"""Plant and PID nodes as separate processes (lockstep and realtime), seen from a test subscriber."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from drillstring_sim import interfaces as ifc
+from drillstring_sim.cases import load_case, parse_set
+from drillstring_sim.offline import simulate_case
+from rosutil import REPO, Processes, executable, ros_env, wait_for
+
+FIG12 = str(REPO / "config" / "fig12.yaml")
+
+
+class Listener:
+    """A test-local node in its own context: records what the plant publishes, optionally controls it."""
+
+    def __init__(self, env: dict[str, str], controller=None):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.experimental import EventsExecutor
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = Node("test_listener", context=self.context)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.states: list[tuple] = []
+        self.diagnostics: list[dict] = []
+        self.sent: list[tuple[float, float]] = []
+        self.controller = controller
+        self.lock = threading.Lock()
+        self.pub = self.node.create_publisher(Float64, ifc.TORQUE_CMD, qos) if controller else None
+        self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, qos)
+        self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, qos)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_state(self, m):
+        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        row = (t, m.position[0], m.velocity[0], m.position[1], m.velocity[1], m.effort[0], m.effort[1])
+        with self.lock:
+            self.states.append(row)
+        if self.controller is not None:
+            from std_msgs.msg import Float64
+
+            u = self.controller(row)
+            self.sent.append((t, u))
+            self.pub.publish(Float64(data=float(u)))
+
+    def _on_diag(self, m):
+        for s in m.status:
+            if s.name == f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}":
+                d = {kv.key: kv.value for kv in s.values}
+                d["_level"] = int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level)
+                d["_message"] = s.message
+                with self.lock:
+                    self.diagnostics.append(d)
+
+    def last_t(self) -> float:
+        with self.lock:
+            return self.states[-1][0] if self.states else -1.0
+
+    def array(self) -> np.ndarray:
+        """States by stamp (duplicates of a stamp, from the lockstep handshake, keep the last)."""
+        with self.lock:
+            rows = list(self.states)
+        by_t = {}
+        for r in rows:
+            by_t[round(r[0] * 1e9)] = r
+        return np.array([by_t[k] for k in sorted(by_t)])
+
+    def call(self, service: str, srv_type, request, timeout: float = 10.0):
+        client = self.node.create_client(srv_type, service)
+        try:
+            wait_for(lambda: client.service_is_ready(), timeout, what=f"service {service}")
+            future = client.call_async(request)
+            wait_for(future.done, timeout, what=f"answer of {service}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self):
+        self._stop = True
+        self.thread.join(timeout=5)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def plant_argv(*params: str, params_file: str | None = FIG12) -> list[str]:
+    argv = [executable("plant_node"), "--ros-args"]
+    if params_file:
+        argv += ["--params-file", params_file]
+    for p in params:
+        argv += ["-p", p]
+    return argv
+
+
+def pid_argv(*params: str) -> list[str]:
+    argv = [executable("pid_node"), "--ros-args", "--params-file", FIG12]
+    for p in params:
+        argv += ["-p", p]
+    return argv
+
+
+def run_closed_loop(tmp_path, duration: float, timeout: float, rate: str = "100.0"):
+    env = ros_env()
+    listener = Listener(env)
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=lockstep", f"rate_hz:={rate}"))
+            procs.start("pid", pid_argv())
+            wait_for(lambda: listener.last_t() >= duration - 1e-9, timeout, interval=0.1,
+                     what=f"t >= {duration} s (plant log: {procs.log('plant')[-500:]})")
+            data = listener.array()
+            plant_log = procs.log("plant")
+    finally:
+        listener.close()
+    return data[data[:, 0] <= duration + 1e-9], plant_log
+
+
+@pytest.fixture(scope="module")
+def fig12_run(tmp_path_factory):
+    return run_closed_loop(tmp_path_factory.mktemp("fig12"), 150.0, 120.0)
+
+
+def test_lockstep_pid_reproduces_fig12_claims(fig12_run):
+    data, _ = fig12_run
+    t, w_b, T_fb = data[:, 0], data[:, 4], data[:, 6]
+    assert t[0] == 0.0 and len(t) == 15001, "one state per 10 ms period from 0 to 150 s"
+    moving = np.flatnonzero(w_b != 0.0)
+    breakaway = t[moving[0]]
+    assert 28.0 <= breakaway <= 36.0
+    assert np.all(w_b[: moving[0]] == 0.0), "bit stuck until breakaway"
+    late = t >= 100.0
+    assert np.max(np.abs(w_b[late] - 12.0)) < 0.3
+    assert abs(np.mean(T_fb[late]) - 7544.0) / 7544.0 < 0.01
+
+
+def test_lockstep_pid_equals_offline_closed_loop(fig12_run):
+    data, _ = fig12_run
+    case = load_case("fig12", parse_set(["rate_hz=100"]))
+    ref = simulate_case(case, 150.0)
+    assert np.allclose(data[:, 0], ref.t, atol=1e-9)
+    for col, name in ((1, "theta_r"), (2, "omega_r"), (3, "theta_b"), (4, "omega_b")):
+        np.testing.assert_allclose(data[:, col], getattr(ref, name), rtol=0, atol=1e-6, err_msg=name)
+    # the effort of the turntable is the command in force: the offline T_m
+    np.testing.assert_allclose(data[:, 5], ref.T_m, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(data[:, 6], ref.T_fb, rtol=0, atol=1e-5)
+
+
+def test_two_lockstep_runs_are_identical(fig12_run, tmp_path):
+    data, _ = fig12_run
+    again, _ = run_closed_loop(tmp_path, 40.0, 60.0)
+    assert len(again) == 4001
+    np.testing.assert_array_equal(again, data[: len(again)])
+
+
+def test_test_local_controller_drives_the_plant(tmp_path):
+    """A controller written against docs/interfaces.md alone: P on the turntable speed, plus bad commands."""
+    setpoint, gain = 6.0, 3000.0
+    bad = {0.5: math.nan, 0.8: 1e9}  # stamp -> bad command sent instead
+
+    def control(row):
+        t = round(row[0], 6)
+        return bad.get(t, gain * (setpoint - row[2]))
+
+    env = ros_env()
+    listener = Listener(env, controller=control)
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "W_ob:=0.0",
+                                            "max_torque_nm:=40000.0"))
+            wait_for(lambda: listener.last_t() >= 30.0, 60.0, what="30 s simulated")
+            wait_for(lambda: any(d["rejected_commands"] == "1" and d["clamped_commands"] == "1"
+                                 for d in listener.diagnostics), 10.0, what="diagnostics counting bad commands")
+    finally:
+        listener.close()
+    data = listener.array()
+    sent = dict((round(t, 6), u) for t, u in listener.sent)
+    t = np.round(data[:, 0], 6)
+    # the effort published with state k+1 is the command answered to state k (clamped, or the last valid)
+    for k in range(1, len(t)):
+        u = sent[t[k - 1]]
+        if math.isnan(u):
+            u = sent[t[k - 2]]
+        expected = math.copysign(min(abs(u), 40000.0), u)
+        assert data[k, 5] == expected, f"T_m at t={t[k]}"
+    # frictionless: P control settles where (c_r + c_b)·ω = K·(Ω − ω)
+    expected_w = gain * setpoint / (gain + 325.0 + 38.64)
+    assert abs(data[-1, 2] - expected_w) < 0.01 * expected_w
+
+
+def test_realtime_mode_paces_and_reports_diagnostics(tmp_path):
+    env = ros_env()
+    listener = Listener(env)
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=realtime", "rate_hz:=200.0"))
+            procs.start("pid", pid_argv())
+            wait_for(lambda: len(listener.diagnostics) >= 3, 20.0, what="3 diagnostics messages")
+            t_wall0, t_sim0 = time.monotonic(), listener.last_t()
+            wait_for(lambda: listener.last_t() >= t_sim0 + 2.0, 10.0, what="2 s simulated")
+            wall = time.monotonic() - t_wall0
+    finally:
+        listener.close()
+    assert 0.7 < 2.0 / wall < 1.3, f"realtime pacing: 2 s simulated in {wall:.2f} s"
+    d = listener.diagnostics[-1]
+    for key in ("late_steps", "step_jitter_p99_ms", "achieved_real_time_factor", "command_age_s",
+                "rejected_commands", "command_round_trip_p50_ms"):
+        assert key in d
+    assert 0.7 < float(d["achieved_real_time_factor"]) < 1.3
+    assert float(d["command_age_s"]) < 0.5
+    assert int(d["steps"]) > 0 and float(d["step_jitter_p99_ms"]) >= 0.0
+    assert int(d["commands_on_time"]) > 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["plant_node", "--ros-args", "-p", "J_r:=-1.0"], "J_r=-1.0"),
+    (["plant_node", "--ros-args", "-p", "clock_mode:=fast"], "clock_mode='fast'"),
+    (["plant_node", "--ros-args", "-p", "rate_hz:=5000.0"], "rate_hz=5000.0"),
+    (["plant_node", "--ros-args", "-p", "W_obb:=1.0"], "'W_obb'"),
+    (["pid_node", "--ros-args", "-p", "K_p:=-1.0"], "K_p=-1.0"),
+    (["pid_node", "--ros-args", "-p", "anti_windup:=sometimes"], "anti_windup='sometimes'"),
+])
+def test_bad_parameter_at_start_exits_2_with_one_line(argv, needle):
+    proc = subprocess.run([executable(argv[0]), *argv[1:]], env=ros_env(), capture_output=True, text=True,
+                          timeout=30)
+    assert proc.returncode == 2
+    lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], lines
+    assert "Traceback" not in proc.stderr
+
+
+def _set_params(listener, node: str, **values):
+    from rcl_interfaces.msg import Parameter, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter as P
+
+    req = SetParameters.Request()
+    req.parameters = [Parameter(name=k, value=P(k, value=v).get_parameter_value()) for k, v in values.items()]
+    del ParameterValue
+    return listener.call(f"{node}/set_parameters", SetParameters, req).results
+
+
+def _get_param(listener, node: str, name: str):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    res = listener.call(f"{node}/get_parameters", GetParameters, GetParameters.Request(names=[name]))
+    return parameter_value_to_python(res.values[0])
+
+
+def test_parameters_are_validated_at_run_time(tmp_path):
+    env = ros_env()
+    listener = Listener(env)
+    plant, pid = "/drillstring/plant", "/drillstring/pid"
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=realtime", "start_paused:=true"))
+            procs.start("pid", pid_argv())
+            (r,) = _set_params(listener, plant, mu_cb=0.9)
+            assert not r.successful and "mu_cb=0.9" in r.reason
+            assert _get_param(listener, plant, "mu_cb") == 0.5
+            (r,) = _set_params(listener, plant, rate_hz=-3.0)
+            assert not r.successful and "rate_hz=-3.0" in r.reason
+            (r,) = _set_params(listener, plant, W_ob=90000.0)
+            assert r.successful
+            assert _get_param(listener, plant, "W_ob") == 90000.0
+            (r,) = _set_params(listener, pid, K_i=-2.0)
+            assert not r.successful and "K_i=-2.0" in r.reason
+            assert _get_param(listener, pid, "K_i") == 35.0
+            (r,) = _set_params(listener, pid, K_i=20.0)
+            assert r.successful and _get_param(listener, pid, "K_i") == 20.0
+            assert "rejected parameter change" in procs.log("plant")
+    finally:
+        listener.close()
+
+
+def test_pause_step_resume_reset_services(tmp_path):
+    from std_srvs.srv import Trigger
+
+    env = ros_env()
+    listener = Listener(env)
+    plant = "/drillstring/plant"
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=realtime", "rate_hz:=100.0", "start_paused:=true",
+                                            "step_periods:=7", params_file=None))
+            r = listener.call(f"{plant}/step", Trigger, Trigger.Request())
+            assert r.success, r.message
+            wait_for(lambda: abs(listener.last_t() - 0.07) < 1e-9, 10.0, what="7 periods stepped")
+            r = listener.call(f"{plant}/step", Trigger, Trigger.Request())
+            wait_for(lambda: abs(listener.last_t() - 0.14) < 1e-9, 10.0, what="7 more periods")
+            assert listener.array()[-1, 0] == pytest.approx(0.14, abs=1e-9)
+            assert listener.call(f"{plant}/resume", Trigger, Trigger.Request()).success
+            wait_for(lambda: listener.last_t() > 1.0, 10.0, what="running after resume")
+            assert not listener.call(f"{plant}/step", Trigger, Trigger.Request()).success
+            assert listener.call(f"{plant}/pause", Trigger, Trigger.Request()).success
+            t_paused = listener.last_t()
+            n = len(listener.states)
+            deadline = time.monotonic() + 0.5
+            wait_for(lambda: time.monotonic() > deadline, 2.0)
+            assert len(listener.states) == n and listener.last_t() == t_paused
+            assert listener.call(f"{plant}/reset", Trigger, Trigger.Request()).success
+            wait_for(lambda: listener.last_t() == 0.0, 5.0, what="state at t=0 after reset")
+            st = listener.states[-1]
+            assert st[1:5] == (0.0, 0.0, 0.0, 0.0)
+    finally:
+        listener.close()
