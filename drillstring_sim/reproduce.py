@@ -349,10 +349,6 @@ def _finish(fig, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def _label(case) -> str:
-    return case.description.split(":", 1)[-1].strip() or case.name
-
-
 def figures(runs: Runs, out: Path) -> list[Path]:
     """One PNG per paper figure (2-16); returns the paths written."""
     plt = _pyplot()
