@@ -71,8 +71,9 @@ class PlantParameters:
     mu_sb: float = 0.8
     mu_cb: float = 0.5
     D_v: float = 1e-6
-    # Chosen (only gamma/v_f matters): calibrated so Fig. 2 stick-slip has the
-    # paper's ~6 s period; see docs/model.md.
+    # Chosen (only gamma/v_f matters): >= 0.341 s/rad so the friction at
+    # 12 rad/s is within 1 % of T_cb (Fig. 13), below ~1 s/rad so the 5 rad/s
+    # velocity drive still enters stick-slip (Fig. 2, 6.27 s period); see docs/model.md.
     gamma: float = 0.5
     v_f: float = 1.0
 
