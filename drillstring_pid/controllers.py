@@ -416,3 +416,26 @@ def make_batch(name: str, gains_list):
     if cls is None:
         raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
     return cls.batch(gains_list)
+
+
+def case_gains(case, name: str):
+    """Gains of controller ``name`` for a :class:`~drillstring_sim.cases.Case`.
+
+    ``pid`` is the case's ``/drillstring/pid`` section.  The others start from
+    their Table 1 tuning, take the case's setpoint (``pid.setpoint_rad_s``,
+    so every controller chases the same speed) and then their own section
+    (``/drillstring/softspeed``, ``/drillstring/ztorque``,
+    ``/drillstring/stiff_pi``), where a case or ``--set softspeed.K_p=...``
+    may give any of their parameters.
+    """
+    if name == "pid":
+        return case.pid
+    if name not in CONTROLLERS:
+        raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+    _, gains_type, section = CONTROLLERS[name]
+    values = {"setpoint_rad_s": case.pid.setpoint_rad_s}
+    values.update({k: v for k, v in case.section(section).items() if k != "use_sim_time"})
+    try:
+        return gains_type.from_mapping(values)
+    except ParameterError as exc:
+        raise ParameterError(f"{section}: {exc}") from None
