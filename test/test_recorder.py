@@ -1,0 +1,146 @@
+"""The recorder node against a test-local publisher: discovery (also of late topics), raw bytes as
+sent, offered QoS, topic selection, SIGTERM finishes the bag, SIGKILL is recovered by repair."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from drillstring_sim import bag
+from drillstring_sim.bag import BagReader
+from rosutil import Processes, executable, ros_env, wait_for
+
+pytestmark = pytest.mark.ros
+
+# A publisher with the plant's kind of topics. argv: mode (count N | forever), rate [Hz].
+PUBLISHER = r"""
+import sys, time
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64
+
+mode, rate = sys.argv[1], float(sys.argv[2])
+rclpy.init()
+node = Node("bag_test_publisher")
+vel = node.create_publisher(Float64, "/drillstring/bit/velocity", QoSProfile(depth=7))
+stuck = node.create_publisher(Bool, "/drillstring/bit/stuck",
+                              QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+joints = node.create_publisher(JointState, "/drillstring/joint_states", 10)
+other = node.create_publisher(Float64, "/not_recorded", 10)
+pubs = (vel, stuck, joints)
+while not all(p.get_subscription_count() for p in pubs):
+    rclpy.spin_once(node, timeout_sec=0.02)
+print("matched", time.time(), flush=True)
+t0 = time.monotonic()
+i = 0
+n = int(mode) if mode != "forever" else None
+late = None
+while n is None or i < n:
+    vel.publish(Float64(data=float(i)))
+    stuck.publish(Bool(data=i % 2 == 0))
+    joints.publish(JointState(name=["turntable", "bit"], position=[float(i), time.time()]))
+    other.publish(Float64(data=-1.0))
+    i += 1
+    if n is not None and i == n // 2:
+        late = node.create_publisher(Float64, "/drillstring/late", 10)
+    rclpy.spin_once(node, timeout_sec=0)
+    time.sleep(max(0.0, t0 + i / rate - time.monotonic()))
+if late is not None:
+    while late.get_subscription_count() == 0:
+        rclpy.spin_once(node, timeout_sec=0.02)
+    for k in range(10):
+        late.publish(Float64(data=100.0 + k))
+print("done", flush=True)
+while rclpy.ok():
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""
+
+
+def test_records_selected_topics_as_sent(tmp_path):
+    out, only = tmp_path / "run", tmp_path / "only"
+    n = 200
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        rec = procs.start("recorder", [executable("recorder"), "-o", str(out)])
+        rec2 = procs.start("recorder2", [executable("drillstring"), "record", "-o", str(only),
+                                         "--topics", "/not_recorded"])
+        procs.start("pub", [sys.executable, "-c", PUBLISHER, str(n), "200"])
+        wait_for(lambda: "done" in procs.log("pub"), 90, what="publisher done")
+        # (the recorder takes what is queued when it is stopped, so nothing sent is cut off)
+        rec.send_signal(signal.SIGTERM)
+        assert rec.wait(timeout=20) == 0, procs.log("recorder")
+        rec2.send_signal(signal.SIGINT)
+        assert rec2.wait(timeout=20) == 0, procs.log("recorder2")
+    r = BagReader(out)  # finished: summary and metadata.yaml exist
+    assert (out / "metadata.yaml").is_file()
+    assert set(r.topics) == {"/drillstring/bit/velocity", "/drillstring/bit/stuck",
+                             "/drillstring/joint_states", "/drillstring/late"}, procs.log("recorder")
+    vel = [m for m in r.messages(["/drillstring/bit/velocity"])]
+    assert [m.data for m in vel] == [serialize_message(Float64(data=float(i))) for i in range(n)]
+    assert all(b.log_time_ns >= a.log_time_ns for a, b in zip(vel, vel[1:]))
+    # the graph reports reliability/durability; history and depth are not discovered (as in rosbag2)
+    vel_qos = r.topics["/drillstring/bit/velocity"].offered_qos
+    assert len(vel_qos) == 1 and vel_qos[0].reliability == "reliable" and vel_qos[0].durability == "volatile"
+    stuck_qos = r.topics["/drillstring/bit/stuck"].offered_qos[0]
+    assert stuck_qos.reliability == "best_effort"
+    assert r.topics["/drillstring/bit/stuck"].message_count > 0
+    assert r.topics["/drillstring/late"].message_count == 10
+    js = [deserialize_message(m.data, JointState) for m in r.messages(["/drillstring/joint_states"])]
+    assert [m.position[0] for m in js] == [float(i) for i in range(n)]
+    r2 = BagReader(only)
+    # (the publisher does not wait for this recorder: its first messages may precede the match)
+    assert set(r2.topics) == {"/not_recorded"} and r2.topics["/not_recorded"].message_count > 0
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    with AnyReader([out], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()
+                  if c.topic == "/drillstring/bit/velocity"]
+    assert values == [float(i) for i in range(n)]
+
+
+def test_sigkill_leaves_everything_older_than_one_second_recoverable(tmp_path):
+    out = tmp_path / "killed"
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        rec = procs.start("recorder", [executable("recorder"), "-o", str(out)])
+        procs.start("pub", [sys.executable, "-c", PUBLISHER, "forever", "200"])
+        wait_for(lambda: "matched" in procs.log("pub"), 60, what="recorder subscribed")
+        t_matched = time.monotonic()
+        wait_for(lambda: time.monotonic() - t_matched > 3.0, 10, what="3 s of recording")
+        t_kill = time.time()
+        rec.send_signal(signal.SIGKILL)
+        rec.wait(timeout=10)
+    assert not (out / "metadata.yaml").exists()  # killed: nothing was finished
+    report = bag.repair(out)
+    assert report.messages > 0
+    js = [deserialize_message(m.data, JointState) for m in BagReader(out).messages(["/drillstring/joint_states"])]
+    index = [int(m.position[0]) for m in js]
+    assert index[0] == 0 and index == list(range(len(index))), "recovered messages are not contiguous"
+    sent_at = [m.position[1] for m in js]
+    assert sent_at[-1] >= t_kill - 1.0, f"lost {t_kill - sent_at[-1]:.2f} s before the kill"
+    info = subprocess.run([executable("drillstring"), "bag", "info", str(out)], capture_output=True, text=True,
+                          timeout=30)
+    assert info.returncode == 0 and "/drillstring/joint_states" in info.stdout
+
+
+def test_existing_output_and_bad_options_are_one_line_errors(tmp_path):
+    (tmp_path / "exists").mkdir()
+    for argv in (["-o", str(tmp_path / "exists")], ["-o", str(tmp_path / "x"), "--flush-interval", "5"],
+                 ["-o", str(tmp_path / "y"), "--topics", "relative"],
+                 ["-o", str(tmp_path / "z"), "--all", "--topics", "/a"]):
+        r = subprocess.run([executable("recorder"), *argv], capture_output=True, text=True, timeout=30,
+                           env=ros_env())
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "x").exists() and list((tmp_path / "exists").iterdir()) == []
+    h = subprocess.run([executable("recorder"), "--help"], capture_output=True, text=True, timeout=30)
+    assert h.returncode == 0 and "--topics" in h.stdout and "/drillstring" in h.stdout
