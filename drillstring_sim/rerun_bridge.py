@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
                "Entities, timeline and blueprint: docs/rerun.md.")
     p.add_argument("--save", metavar="FILE.rrd", help="write the recording to this .rrd file "
                    "(written continuously; complete on SIGINT/SIGTERM)")
+    p.add_argument("--force", action="store_true", help="replace the --save file if it exists")
     p.add_argument("--serve", action="store_true",
                    help="host a gRPC server a remote viewer connects to (prints its URL)")
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
@@ -73,6 +74,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
             raise ConfigError(f"--save {args.save!r}: directory {str(path.parent)!r} does not exist")
         if path.is_dir():
             raise ConfigError(f"--save {args.save!r}: is a directory")
+        if path.exists() and not args.force:
+            raise ConfigError(f"--save {args.save!r} exists: not overwriting a recording (use --force to replace it)")
     if not 1 <= args.port <= 65535:
         raise ParameterError(f"--port {args.port}: must be in 1..65535")
     try:

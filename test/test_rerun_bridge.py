@@ -179,7 +179,9 @@ def test_killed_bridge_leaves_readable_prefix(tmp_path):
 
 
 def test_bad_arguments_give_one_line_and_status_2(tmp_path):
-    for argv, word in [([], "--save"), (["--save", str(tmp_path / "x.txt")], "x.txt"),
+    existing = tmp_path / "old.rrd"
+    existing.write_bytes(b"recorded")
+    for argv, word in [([], "--save"), (["--save", str(existing)], "--force"), (["--save", str(tmp_path / "x.txt")], "x.txt"),
                        (["--save", str(tmp_path / "nodir" / "x.rrd")], "nodir"),
                        (["--serve", "--port", "70000"], "70000"), (["--serve", "--bind", "localhost!"], "localhost!"),
                        (["--connect", "http://x"], "http://x")]:
@@ -188,6 +190,7 @@ def test_bad_arguments_give_one_line_and_status_2(tmp_path):
         assert p.returncode == 2, (argv, p.stderr)
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and word in lines[0] and "Traceback" not in p.stderr, (argv, p.stderr)
+    assert existing.read_bytes() == b"recorded"
 
 
 def test_help_names_headless_modes():
@@ -195,6 +198,41 @@ def test_help_names_headless_modes():
     assert p.returncode == 0
     for word in ("--save", "--serve", "--bind", "--connect", "127.0.0.1"):
         assert word in p.stdout
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_connect_pushes_to_a_running_viewer_server(tmp_path):
+    """--connect URL: a headless ``rerun --save`` receiver stands in for a remote viewer."""
+    from drillstring_sim.rerun_log import has_blueprint, read_rrd, seconds_to_ns
+
+    port = _free_port()
+    received = tmp_path / "received.rrd"
+    duration, dt = 3.0, 0.01
+    res = simulated(duration, dt)
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        viewer = procs.start("receiver", [str(Path(sys.executable).parent / "rerun"), "--save", str(received),
+                                          "--bind", "127.0.0.1", "--port", str(port)])
+        wait_for(lambda: _listening(port), 30, what="receiver listening")
+        bridge = procs.start("bridge", [executable("rerun_bridge"), "--connect",
+                                        f"rerun+http://127.0.0.1:{port}/proxy"])
+        pub = start_publisher(procs, duration, dt, RATE)
+        assert pub.wait(timeout=60) == 0, procs.log("fake_plant")
+        wait_for(lambda: "published" in procs.log("fake_plant"), 10, what="publisher done")
+        bridge.send_signal(signal.SIGINT)
+        assert bridge.wait(timeout=20) == 0, procs.log("bridge")
+        wait_for(lambda: _rows(received, "velocities/omega_b") >= len(res.t), 20, what="rows at the receiver")
+        Processes.stop(viewer)
+    t, v = read_rrd(received)["velocities/omega_b"]
+    np.testing.assert_array_equal(t, seconds_to_ns(res.t))
+    np.testing.assert_array_equal(v, res.omega_b)
+    assert has_blueprint(received)
 
 
 def _listening(port: int) -> set[str]:
