@@ -33,7 +33,7 @@ import math
 from dataclasses import dataclass
 
 from drillstring_sim.errors import ParameterError
-from drillstring_sim.model import DRIVE_MODES, driving_torque, make_phase_rhs
+from drillstring_sim.model import DRIVE_MODES, driving_torque, make_phase_accelerations
 from drillstring_sim.parameters import PlantParameters
 
 #: Event kinds reported by :func:`advance`.
@@ -74,18 +74,25 @@ def classify(t: float, x, p: PlantParameters, drive_mode: str, u: float = 0.0) -
     return IntegratorState(t, (tr, wr, tb, wb), False, 1.0 if wb > 0 else -1.0)
 
 
-def _rk4(rhs, x, h, u):
-    """One classical RK4 step of length ``h`` from ``x`` with the phase rhs and input ``u``."""
+def _rk4(accelerations, x, h, u):
+    """One classical RK4 step of length ``h`` from ``x = (θ_r, ω_r, θ_b, ω_b)``.
+
+    The stage derivatives of the angles are the stage velocities, so only
+    the phase's ``accelerations`` are evaluated (4 times).
+    """
     x0, x1, x2, x3 = x
-    a0, a1, a2, a3 = rhs(x0, x1, x2, x3, u)
     hh = 0.5 * h
-    b0, b1, b2, b3 = rhs(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, u)
-    c0, c1, c2, c3 = rhs(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, u)
-    d0, d1, d2, d3 = rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, u)
+    a1, a3 = accelerations(x0, x1, x2, x3, u)
+    b0, b2 = x1 + hh * a1, x3 + hh * a3
+    b1, b3 = accelerations(x0 + hh * x1, b0, x2 + hh * x3, b2, u)
+    c0, c2 = x1 + hh * b1, x3 + hh * b3
+    c1, c3 = accelerations(x0 + hh * b0, c0, x2 + hh * b2, c2, u)
+    d0, d2 = x1 + h * c1, x3 + h * c3
+    d1, d3 = accelerations(x0 + h * c0, d0, x2 + h * c2, d2, u)
     h6 = h / 6.0
-    return (x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0),
+    return (x0 + h6 * (x1 + 2.0 * (b0 + c0) + d0),
             x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-            x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2),
+            x2 + h6 * (x3 + 2.0 * (b2 + c2) + d2),
             x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3))
 
 
@@ -148,10 +155,10 @@ class Stepper:
         def g_backward(y):  # > 0 while slipping backwards
             return -y[3]
 
-        # (rhs, event function) of each phase
-        self._stick = (make_phase_rhs(p, drive_mode, True, 1.0), g_stick)
-        self._forward = (make_phase_rhs(p, drive_mode, False, 1.0), g_forward)
-        self._backward = (make_phase_rhs(p, drive_mode, False, -1.0), g_backward)
+        # (accelerations, event function) of each phase
+        self._stick = (make_phase_accelerations(p, drive_mode, True, 1.0), g_stick)
+        self._forward = (make_phase_accelerations(p, drive_mode, False, 1.0), g_forward)
+        self._backward = (make_phase_accelerations(p, drive_mode, False, -1.0), g_backward)
 
     def _phase(self, stuck: bool, direction: float):
         if stuck:
@@ -177,13 +184,17 @@ class Stepper:
 
         Returns ``(t + dt, x, stuck, direction, events)``.
         """
-        n_sub, h_nom = self._sub_steps(dt)
+        n_sub, h_nom = self._n_h if dt == self._dt else self._sub_steps(dt)
         if self.velocity_drive:
             x = (x[0], float(u), x[2], x[3])
+        rhs, g = self._stick if stuck else (self._forward if direction > 0.0 else self._backward)
+        if n_sub == 1:  # the common case: one RK4 step, no event (same arithmetic as the loop below)
+            x_new = _rk4(rhs, x, dt, u)
+            if g(x_new) >= 0.0:
+                return t + dt, x_new, stuck, direction, []
         events = []
         t_end = t + dt
         remaining = dt
-        rhs, g = self._phase(stuck, direction)
         g_now = None  # event function at x, evaluated only when an event needs locating
         while remaining > 1e-15:
             h = h_nom if remaining > h_nom * (1 + 1e-9) else remaining

@@ -30,52 +30,58 @@ def holding_torque(theta_r: float, omega_r: float, theta_b: float, omega_b: floa
     return p.c * (omega_r - omega_b) + p.k * (theta_r - theta_b) + p.c_r * omega_r
 
 
-def make_phase_rhs(p: PlantParameters, drive_mode: str, stuck: bool, direction: float):
-    """Right-hand side ``f(θ_r, ω_r, θ_b, ω_b, u) -> derivatives`` of one smooth phase.
+def make_phase_accelerations(p: PlantParameters, drive_mode: str, stuck: bool, direction: float):
+    """Accelerations ``f(θ_r, ω_r, θ_b, ω_b, u) -> (dω_r/dt, dω_b/dt)`` of one smooth phase (eq. 1).
 
-    ``u`` is the motor torque [N·m] in torque mode (ignored in velocity mode,
-    where ω_r is held constant).  Within a phase the function is smooth, so a
-    Runge-Kutta step across it is accurate; phase changes are events located
-    by the integrator.  The input is an argument (not captured) so one
-    function per phase serves every control period.
+    With ``dθ_r/dt = ω_r`` and ``dθ_b/dt = ω_b`` this is the first-order
+    system of eqs. 8-10.  ``u`` is the motor torque [N·m] in torque mode
+    (ignored in velocity mode, where ω_r is held constant).  In the stick
+    phase the bit does not move (``ω_b = 0``, friction balances ``T_eb``);
+    in the slip phase in ``direction`` (±1) the friction is the Stribeck
+    curve of eq. 3.  Within a phase the function is smooth, so a Runge-Kutta
+    step across it is accurate; phase changes are events located by the
+    integrator.  The input is an argument (not captured) so one function
+    per phase serves every control period.
     """
     c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
     inv_Jr, inv_Jb = 1.0 / p.J_r, 1.0 / p.J_b
     torque = drive_mode == "torque"
     if stuck:
         if torque:
-            def rhs(tr, wr, tb, wb, u):
-                return wr, (u - (c + c_r) * wr - k * (tr - tb)) * inv_Jr, 0.0, 0.0
+            def accelerations(tr, wr, tb, wb, u):
+                return (u - (c + c_r) * wr - k * (tr - tb)) * inv_Jr, 0.0
         else:
-            def rhs(tr, wr, tb, wb, u):
-                return wr, 0.0, 0.0, 0.0
-        return rhs
+            def accelerations(tr, wr, tb, wb, u):
+                return 0.0, 0.0
+        return accelerations
     RW = p.R_b * p.W_ob
     s_cb = direction * RW * p.mu_cb
     s_db = direction * RW * (p.mu_sb - p.mu_cb)
     decay = direction * p.gamma / p.v_f
     exp = math.exp
     if torque:
-        def rhs(tr, wr, tb, wb, u):
+        def accelerations(tr, wr, tb, wb, u):
             t_s = c * (wr - wb) + k * (tr - tb)
-            return (wr, (u - t_s - c_r * wr) * inv_Jr, wb,
+            return ((u - t_s - c_r * wr) * inv_Jr,
                     (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb)
     else:
-        def rhs(tr, wr, tb, wb, u):
+        def accelerations(tr, wr, tb, wb, u):
             t_s = c * (wr - wb) + k * (tr - tb)
-            return wr, 0.0, wb, (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb
-    return rhs
+            return 0.0, (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb
+    return accelerations
 
 
 def make_rhs(p: PlantParameters, drive_mode: str, u: float, stuck: bool, direction: float):
     """Right-hand side ``f(θ_r, ω_r, θ_b, ω_b) -> derivatives`` for one smooth phase.
 
-    :func:`make_phase_rhs` with the input ``u`` fixed.
+    The first-order form of :func:`make_phase_accelerations` with the input
+    ``u`` fixed (``dθ_b/dt = 0`` while stuck).
     """
-    phase_rhs = make_phase_rhs(p, drive_mode, stuck, direction)
+    accelerations = make_phase_accelerations(p, drive_mode, stuck, direction)
 
     def rhs(tr, wr, tb, wb):
-        return phase_rhs(tr, wr, tb, wb, u)
+        dwr, dwb = accelerations(tr, wr, tb, wb, u)
+        return wr, dwr, (0.0 if stuck else wb), dwb
     return rhs
 
 
