@@ -281,7 +281,7 @@ def _run_processes(chunks, controller, workers, bar, store, duration_s, progress
 
 def _run_dask(chunks, controller, address, bar, store, duration_s):
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise ConfigError("--cluster needs the optional Dask extra: pip install 'distributed'") from None
     try:
@@ -293,10 +293,16 @@ def _run_dask(chunks, controller, address, bar, store, duration_s):
         for i, chunk in enumerate(chunks):
             cases, ctrl, gains = _payload(chunk, controller)
             futures[client.submit(run_chunk, cases, ctrl, gains, duration_s, None, i, pure=False)] = i
-        for future in as_completed(list(futures)):
-            i = futures[future]
-            store(chunks[i], future.result())
-            bar.update(i, 1.0)
+        pending = set(futures)
+        while pending:  # poll: as_completed() wants a default client, which we do not install
+            done = [f for f in pending if f.done()]
+            for future in done:
+                i = futures[future]
+                store(chunks[i], future.result())
+                bar.update(i, 1.0)
+                pending.discard(future)
+            if not done:
+                time.sleep(0.05)
     finally:
         client.close()
 
@@ -368,8 +374,7 @@ def plot_maps(path: Path, axes: list[Axis], points: list[Point], title: str) -> 
             ax.set_ylabel(LABELS[metric])
         else:
             zz = np.ma.masked_invalid(np.where(np.isinf(z), np.nan, z)).T
-            cmap = plt.get_cmap("magma_r").copy()
-            cmap.set_bad("0.75")
+            cmap = plt.get_cmap("magma_r").with_extremes(bad="0.75")
             mesh = ax.pcolormesh(axes[0].values, axes[1].values, zz, shading="nearest", cmap=cmap)
             fig.colorbar(mesh, ax=ax, label=LABELS[metric])
             ax.set_xlabel(axes[0].name)
