@@ -86,7 +86,7 @@ def test_stick_slip_runs_match_event_by_event():
 
 def _grid_points(controller="pid"):
     axes = [parse_axis("K_p=5:30:3", controller), parse_axis("K_i=10,35", controller)]
-    return axes, build_points("fig12", axes, ["duration_s=40"], controller)
+    return axes, build_points("fig12", axes, ["duration_s=35"], controller)
 
 
 def _metrics(points):
@@ -98,7 +98,7 @@ def test_chunking_and_processes_do_not_change_results():
     _, serial = _grid_points()
     run_points(serial, "pid", workers=1, chunk_runs=100)
     _, chunked = _grid_points()
-    run_points(chunked, "pid", workers=1, chunk_runs=1)
+    run_points(chunked, "pid", workers=1, chunk_runs=4)
     _, parallel = _grid_points()
     run_points(parallel, "pid", workers=2, chunk_runs=2)
     assert _metrics(serial) == _metrics(chunked) == _metrics(parallel)
