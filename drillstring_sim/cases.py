@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,8 @@ CONTROLLERS = ("none", "pid")
 RUN_KEYS = ("duration_s", "controller", "description")
 #: ROS parameters every node accepts; ignored by the core.
 ROS_KEYS = ("use_sim_time",)
+#: Numbers with an exponent that YAML 1.1 leaves as strings (9e4, 1.5e4, -2E3).
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def config_dir() -> Path:
@@ -143,6 +146,8 @@ def parse_set(items: list[str] | None) -> dict[str, dict[str, Any]]:
             value = yaml.safe_load(raw) if raw.strip() else None
         except yaml.YAMLError:
             value = raw
+        if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value.strip()):
+            value = float(value)  # YAML 1.1 reads 9e4 and 1.5e4 as strings; a user means numbers
         if value is None:
             raise ParameterError(f"--set {item!r}: missing value")
         section, dot, key = name.rpartition(".")
