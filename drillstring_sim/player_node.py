@@ -48,20 +48,26 @@ def build_parser(prog: str = "player") -> argparse.ArgumentParser:
     p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
     p.add_argument("-l", "--loop", action="store_true", help="start again at the end")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None, help="replay only these topics")
+    p.add_argument("--exclude-topics", nargs="+", metavar="TOPIC", default=None,
+                   help="replay every topic but these")
     p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
                    help="skip the first S seconds of the bag")
+    p.add_argument("--playback-duration", type=float, default=0.0, metavar="S",
+                   help="play only S seconds of bag time (0: to the end)")
     p.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
                    help="publish /clock from bag time at HZ (default 40 Hz when given)")
     p.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
                    help="wait S seconds after creating the publishers (lets subscribers connect)")
     p.add_argument("--start-paused", action="store_true", help="start paused (resume with ~/resume)")
+    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                   help="before playing, wait up to S seconds until every replayed topic has a subscriber")
     return p
 
 
 def _check_args(args) -> None:
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise DrillstringError(f"--rate={args.rate!r}: must be a finite number > 0")
-    for name in ("start_offset", "delay", "clock"):
+    for name in ("start_offset", "delay", "clock", "playback_duration", "wait_for_subscribers"):
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0):
             raise DrillstringError(f"--{name.replace('_', '-')}={v!r}: must be a finite number >= 0")
@@ -139,6 +145,7 @@ def make_node(reader: BagReader, args, stop: threading.Event):
             self.add_on_set_parameters_callback(self._on_params)
             log = self.get_logger()
             selected = set(args.topics) if args.topics else set(reader.topics)
+            selected -= set(args.exclude_topics or [])
             for t in sorted(selected - set(reader.topics)):
                 log.warning(f"topic {t} is not in the bag")
             if args.clock and interfaces.CLOCK in selected:
@@ -155,6 +162,7 @@ def make_node(reader: BagReader, args, stop: threading.Event):
                 self.pubs[name] = self.create_publisher(msg_type, name, self._qos(info.offered_qos))
             self.topics = set(self.pubs)
             self.start_ns = reader.start_ns + int(args.start_offset * 1e9)
+            self.end_ns = self.start_ns + int(args.playback_duration * 1e9) if args.playback_duration else None
             self.timeline = Timeline(self.start_ns, args.rate, paused=args.start_paused)
             self.published = 0
             self.error: str | None = None
@@ -217,6 +225,8 @@ def make_node(reader: BagReader, args, stop: threading.Event):
                 while not stop.is_set():
                     self.timeline.jump(self.start_ns)
                     for m in reader.messages(self.topics, start_ns=self.start_ns):
+                        if self.end_ns is not None and m.log_time_ns > self.end_ns:
+                            break
                         if not self.timeline.wait_until(m.log_time_ns, stop):
                             return
                         self.pubs[m.topic].publish(m.data)
@@ -263,7 +273,17 @@ def main(argv: list[str] | None = None, prog: str = "player") -> int:
         t_delay = time.monotonic() + args.delay
         while time.monotonic() < t_delay and not stop.is_set():
             executor.spin_once(timeout_sec=0.02)
-        dur = (reader.end_ns - node.start_ns) / 1e9
+        t_wait = time.monotonic() + args.wait_for_subscribers
+        while args.wait_for_subscribers and not stop.is_set() and time.monotonic() < t_wait:
+            missing = [t for t, p in node.pubs.items() if p.get_subscription_count() == 0]
+            if not missing:
+                break
+            executor.spin_once(timeout_sec=0.02)
+        else:
+            if args.wait_for_subscribers and not stop.is_set():
+                log.warning(f"no subscriber after {args.wait_for_subscribers} s on: {', '.join(missing)}")
+        end_ns = reader.end_ns if node.end_ns is None else min(reader.end_ns, node.end_ns)
+        dur = (end_ns - node.start_ns) / 1e9
         log.info(f"Playing '{reader.path}': {len(node.pubs)} topics, {max(dur, 0):.3f} s of bag time "
                  f"at rate {args.rate}" + (", looping" if args.loop else ""))
         thread = threading.Thread(target=node.play, name="playback", daemon=True)

@@ -31,7 +31,8 @@ from drillstring_sim.bag import COMPRESSIONS, BagError, BagWriter, Qos
 from drillstring_sim.errors import DrillstringError
 
 DEFAULT_EXTRA_TOPICS = (interfaces.CLOCK, interfaces.DIAGNOSTICS)
-#: Subscription history depth: large enough that a 1 kHz topic never overflows between spins.
+#: Subscriptions keep all samples (KEEP_ALL): a recorder that falls behind for a moment (a loaded
+#: machine) catches up instead of dropping; DEPTH only matters to RMWs that size queues by it.
 DEPTH = 1000
 
 
@@ -63,6 +64,9 @@ def build_parser(prog: str = "recorder") -> argparse.ArgumentParser:
                    help="look for new topics every S seconds (default 0.1)")
     p.add_argument("--use-sim-time", action="store_true",
                    help="stamp messages with /clock time instead of wall time")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="rclpy executor: events (rclpy's C++ EventsExecutor, fastest; default) or single "
+                        "(SingleThreadedExecutor)")
     p.add_argument("--duration", type=float, default=0.0, metavar="S",
                    help="stop by itself after S seconds of wall time (0: run until stopped)")
     return p
@@ -167,7 +171,7 @@ def make_node(writer: BagWriter, args):
                     continue
                 reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
                 latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
-                qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+                qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=DEPTH,
                                  reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
                 self.subs[topic] = self.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
@@ -178,8 +182,8 @@ def make_node(writer: BagWriter, args):
             write = self.writer.write
             clock = self.get_clock()
 
-            def on_message(data, info):
-                write(topic, data, clock.now().nanoseconds, info.get("source_timestamp") or None)
+            def on_message(data):
+                write(topic, data, clock.now().nanoseconds)
                 self.count += 1
 
             return on_message
@@ -187,9 +191,22 @@ def make_node(writer: BagWriter, args):
     return Recorder()
 
 
+def make_executor(kind: str):
+    """rclpy's EventsExecutor (several times the message rate of the SingleThreadedExecutor)."""
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor()
+        except ImportError:
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
 def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
 
@@ -220,18 +237,19 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
         log.info(f"Recording to '{writer.dir}'" + (" (all topics)" if args.all else
                  f" (topics {', '.join(args.topics)})" if args.topics else
                  " (/drillstring/*, /clock, /diagnostics)"))
-        executor = SingleThreadedExecutor()
+        executor = make_executor(args.executor)
         executor.add_node(node)
         t_end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
         while not stop.is_set() and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.05)
-        # take what is already queued, then finish the file
-        deadline = time.monotonic() + 0.5
-        while time.monotonic() < deadline:
-            before = node.count
-            executor.spin_once(timeout_sec=0.01)
-            if node.count == before:
-                break
+        # take what is still queued (a recorder behind a fast publisher has a backlog): spin until
+        # nothing arrived for 0.3 s, at most 10 s, then finish the file
+        hard = time.monotonic() + 10.0
+        quiet_since, seen = time.monotonic(), node.count
+        while time.monotonic() - quiet_since < 0.3 and time.monotonic() < hard:
+            executor.spin_once(timeout_sec=0.02)
+            if node.count != seen:
+                quiet_since, seen = time.monotonic(), node.count
         info = writer.close()
         log.info(f"Recording stopped: {info['message_count']} messages on "
                  f"{len(info['topics_with_message_count'])} topics in '{writer.dir}'")
