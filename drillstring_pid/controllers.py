@@ -337,6 +337,8 @@ class BatchPID:
 
     def __init__(self, gains_list) -> None:
         self.gains = stack_gains(list(gains_list))
+        self._windup_modes = bool(np.any(self.gains.anti_windup != "none"))
+        self._filtered = bool(np.any(self.gains.derivative_filter_s > 0.0))
         self.reset()
 
     def reset(self) -> None:
@@ -353,9 +355,10 @@ class BatchPID:
             dt = t - self._t_prev
             if dt > 0.0:
                 rate = g.K_i * self._e_i_prev
-                bc = g.anti_windup == "back_calculation"
-                cond = (g.anti_windup == "conditional") & self.saturated & (rate * self._sat_prev < 0.0)
-                rate = np.where(bc, rate + self._sat_prev / g.tracking_time_s, np.where(cond, 0.0, rate))
+                if self._windup_modes:
+                    bc = g.anti_windup == "back_calculation"
+                    cond = (g.anti_windup == "conditional") & self.saturated & (rate * self._sat_prev < 0.0)
+                    rate = np.where(bc, rate + self._sat_prev / g.tracking_time_s, np.where(cond, 0.0, rate))
                 self.integral_nm = self.integral_nm + rate * dt
         else:
             dt = 0.0
@@ -363,13 +366,14 @@ class BatchPID:
         e_p = g.setpoint_rad_s - omega_b
         e_i = g.setpoint_rad_s - omega_r
         d = g.K_d * (omega_r - omega_b)
-        filt = g.derivative_filter_s > 0.0
-        if self._d_filtered is None:
-            self._d_filtered = d
-        else:
-            self._d_filtered = np.where(
-                filt, self._d_filtered + dt / (g.derivative_filter_s + dt) * (d - self._d_filtered), d)
-        d = np.where(filt, self._d_filtered, d)
+        if self._filtered:
+            filt = g.derivative_filter_s > 0.0
+            if self._d_filtered is None:
+                self._d_filtered = d
+            else:
+                self._d_filtered = np.where(
+                    filt, self._d_filtered + dt / (g.derivative_filter_s + dt) * (d - self._d_filtered), d)
+            d = np.where(filt, self._d_filtered, d)
         u = g.K_p * e_p + self.integral_nm + d
         u_sat = np.minimum(np.maximum(u, g.u_min_nm), g.u_max_nm)
         self._e_i_prev = e_i

@@ -200,7 +200,7 @@ class StreamingMetrics:
 
     def _close_windows(self, t):
         while True:
-            due = np.isfinite(self.edge) & (t >= self.edge + self.window_s)
+            due = t >= self.edge + self.window_s  # False while edge is NaN (not moving yet)
             if not due.any():
                 return
             has = due & (self.w_count > 0)
@@ -218,27 +218,34 @@ class StreamingMetrics:
         if self._prev_stuck is not None:
             brk = self._prev_stuck & ~stuck
             new = brk & (self.first_idx < 0)
-            self.first_idx = np.where(new, i, self.first_idx)
-            self.t0 = np.where(new, t, self.t0)
-            self.edge = np.where(new, t, self.edge)
+            if new.any():
+                # a run's first breakaway: its vibration statistics start here
+                self.first_idx = np.where(new, i, self.first_idx)
+                self.t0 = np.where(new, t, self.t0)
+                self.edge = np.where(new, t, self.edge)
+                for name, identity in (("stick_acc", 0.0), ("time_acc", 0.0), ("hi", -np.inf), ("lo", np.inf),
+                                       ("sum", 0.0), ("count", 0.0), ("w_hi", -np.inf), ("w_lo", np.inf),
+                                       ("w_sum", 0.0), ("w_count", 0.0)):
+                    setattr(self, name, np.where(new, identity, getattr(self, name)))
         entered = stuck & (~self._prev_stuck if self._prev_stuck is not None else True)
         self.segments += entered
         self.any_stuck |= stuck
-        moving = self.first_idx >= 0
+        # Accumulate for every run; a run's sums are reset at its first breakaway
+        # and ignored (NaN results) for a run that never breaks free.
         if t_next is not None:
             step = t_next - t
-            self.stick_acc += np.where(moving & stuck, step, 0.0)
-            self.time_acc += np.where(moving, step, 0.0)
-        self.hi = np.where(moving, np.maximum(self.hi, omega_b), self.hi)
-        self.lo = np.where(moving, np.minimum(self.lo, omega_b), self.lo)
-        self.sum = np.where(moving, self.sum + omega_b, self.sum)
-        self.count += moving
+            self.stick_acc += np.where(stuck, step, 0.0)
+            self.time_acc += step
+        np.maximum(self.hi, omega_b, out=self.hi)
+        np.minimum(self.lo, omega_b, out=self.lo)
+        self.sum += omega_b
+        self.count += 1.0
         self._close_windows(t)
-        inwin = moving & (t >= self.edge)
-        self.w_hi = np.where(inwin, np.maximum(self.w_hi, omega_b), self.w_hi)
-        self.w_lo = np.where(inwin, np.minimum(self.w_lo, omega_b), self.w_lo)
-        self.w_sum = np.where(inwin, self.w_sum + omega_b, self.w_sum)
-        self.w_count += inwin
+        # once a run moves, edge <= t: every sample belongs to its open window
+        np.maximum(self.w_hi, omega_b, out=self.w_hi)
+        np.minimum(self.w_lo, omega_b, out=self.w_lo)
+        self.w_sum += omega_b
+        self.w_count += 1.0
         if self.setpoint is not None:
             self.out_b = np.where(np.abs(omega_b - self.setpoint) > self.band, i, self.out_b)
             self.out_r = np.where(np.abs(omega_r - self.setpoint) > self.band, i, self.out_r)
