@@ -244,6 +244,12 @@ class SpeedPI:
         """Change gains at run time (bumpless: the integral is kept)."""
         self.gains = gains
 
+    def skip_gap(self) -> None:
+        """Keep the integral but do not integrate up to the next sample (input went stale)."""
+        self._t_prev = None
+        if hasattr(self, "_omega_r_prev"):
+            self._omega_r_prev = None
+
     def reference(self, t, dt, omega_r, omega_b, T_m):
         """Speed reference Ω_ref [rad/s] (the setpoint; Z-Torque corrects it)."""
         return self.gains.setpoint_rad_s + 0.0 * omega_r
@@ -307,21 +313,22 @@ class ZTorque(SpeedPI):
 
     def reference(self, t, dt, omega_r, omega_b, T_m):
         g = self.gains
-        if self._omega_r_prev is None or not dt > 0.0:
-            accel = 0.0 * omega_r
-        else:
-            accel = (omega_r - self._omega_r_prev) / dt
-        ts = T_m - g.J_r_kgm2 * accel
-        if self._ts_prev is None or not dt > 0.0:
+        if self._omega_r_prev is None:
+            # first sample (or after reset/skip_gap): no acceleration known, filters start at rest
+            ts = T_m - g.J_r_kgm2 * (0.0 * omega_r)
             self._hp = 0.0 * ts
             self._bp = 0.0 * ts
-        else:
+            self._omega_r_prev, self._ts_prev = omega_r, ts
+        elif dt > 0.0:
+            accel = (omega_r - self._omega_r_prev) / dt
+            ts = T_m - g.J_r_kgm2 * accel
             tau_h = 1.0 / (2.0 * math.pi * g.band_low_hz)
             tau_l = 1.0 / (2.0 * math.pi * g.band_high_hz)
             self._hp = tau_h / (tau_h + dt) * (self._hp + ts - self._ts_prev)
             self._bp = self._bp + dt / (tau_l + dt) * (self._hp - self._bp)
-        self._omega_r_prev = omega_r
-        self._ts_prev = ts
+            self._omega_r_prev, self._ts_prev = omega_r, ts
+        else:
+            ts = self._ts_prev  # the same sample again (lockstep handshake): filters unchanged
         corr = np.clip(-self._bp / g.impedance_nm_s_rad, -g.correction_limit_rad_s, g.correction_limit_rad_s)
         self.string_torque_nm = _as_output(ts)
         self.correction_rad_s = _as_output(corr)

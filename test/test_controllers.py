@@ -208,3 +208,16 @@ def test_case_gains_take_the_case_setpoint_and_section():
     assert g.K_i == C.softspeed_tuning(case.plant)["K_i"]
     with pytest.raises(ParameterError, match="softspeed"):
         C.case_gains(load_case("fig12", parse_set(["softspeed.K_p=-3"])), "softspeed")
+
+
+@pytest.mark.parametrize("name", NEW + ("pid",))
+def test_repeated_sample_changes_nothing(name):
+    """The lockstep handshake re-sends a state: answering it twice must not change the loop."""
+    case = load_case("fig12")
+    once, twice = C.make(name, C.case_gains(case, name)), C.make(name, C.case_gains(case, name))
+    rng = np.random.default_rng(3)
+    for i in range(100):
+        args = (0.01 * i, *rng.uniform(0, 12, 2)) + (() if name == "pid" else (rng.uniform(0, 2e4),))
+        a = once.update(*args)
+        b1, b2 = twice.update(*args), twice.update(*args)
+        assert a == b1 == b2
