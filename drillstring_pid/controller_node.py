@@ -1,0 +1,283 @@
+"""Any core controller of :mod:`drillstring_pid.controllers` as a ROS 2 node.
+
+One module for every controller, with the topic contract of the PID node
+(``docs/interfaces.md``): subscribe ``/drillstring/joint_states``, publish one
+``/drillstring/turntable/torque_cmd`` per state received, computed with the
+state's header stamp as the controller's time, so the loop is exact in
+lockstep and in realtime alike.  Inputs: ω_r, ω_b (velocities) and T_m (the
+turntable effort, the torque in force).  Every gains field is a ROS
+parameter, changeable at run time (validated: a bad value is rejected with
+the reason and the running value stays).  ``use_sim_time`` defaults to true.
+
+Executables (``setup.py``): ``softspeed_node`` (node ``/drillstring/softspeed``),
+``ztorque_node`` (``/drillstring/ztorque``), ``stiff_pi_node``
+(``/drillstring/stiff_pi``), or ``controller_node NAME``.  The node name is
+the case-file section, so ``--params-file config/CASE.yaml`` configures it.
+
+Stale input: when no state arrives for ``state_timeout_s`` of wall-clock
+time the integrator is frozen (the gap is not integrated) and resumes
+bumplessly; a stamp that goes backwards (plant ``~/reset``) resets the
+controller.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import fields
+
+from drillstring_pid.controllers import CONTROLLERS
+from drillstring_sim import interfaces as ifc
+from drillstring_sim.errors import ParameterError
+
+DESCRIPTIONS = {
+    "setpoint_rad_s": "desired rotary speed Omega [rad/s]",
+    "K_p": "proportional gain on Omega_ref - omega_r [N·m·s/rad]",
+    "K_i": "integral gain on Omega_ref - omega_r [N·m/rad]",
+    "u_min_nm": "lower output limit [N·m] (-inf: none)",
+    "u_max_nm": "upper output limit [N·m] (inf: none)",
+    "anti_windup": "anti-windup (none | back_calculation | conditional)",
+    "tracking_time_s": "back-calculation tracking time [s]",
+    "impedance_nm_s_rad": "string impedance zeta the torque correction goes through [N·m·s/rad]",
+    "J_r_kgm2": "top-drive inertia in the string-torque estimate T_m - J_r domega_r/dt [kg·m²]",
+    "band_low_hz": "high-pass corner of the string-torque band-pass [Hz]",
+    "band_high_hz": "low-pass corner of the string-torque band-pass [Hz]",
+    "correction_limit_rad_s": "largest speed correction |Omega_ref - Omega| [rad/s]",
+}
+SUMMARY = {
+    "softspeed": "SoftSpeed-style PI speed controller, impedance-matched: K_p = sqrt(k J_b), K_i = J_r k/J_b",
+    "ztorque": "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta",
+    "stiff-pi": "stiff PI speed controller (industry baseline), bandwidth 1 Hz on Table 1",
+}
+NODE_PARAMETERS = {
+    "state_timeout_s": (0.5, "wall-clock silence on joint_states after which the integrator is frozen [s]"),
+}
+
+
+def node_name(kind: str) -> str:
+    return CONTROLLERS[kind][2]
+
+
+def _help(kind: str) -> str:
+    gains_type = CONTROLLERS[kind][1]
+    g = gains_type()
+    exe = node_name(kind) + "_node"
+    lines = [f"usage: {exe} [--ros-args --params-file FILE.yaml -p NAME:=VALUE ...]", "",
+             f"{SUMMARY[kind]}", f"as node {ifc.NAMESPACE}/{node_name(kind)}: one torque command per joint state.",
+             "Equations and tuning: docs/controllers.md.", "", "parameters (changeable at run time):"]
+    for f in fields(gains_type):
+        value = getattr(g, f.name)
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        lines.append(f"  {f.name:<24} {text:<10} {DESCRIPTIONS[f.name]}")
+    for name, (value, text) in NODE_PARAMETERS.items():
+        lines.append(f"  {name:<24} {value!s:<10} {text}")
+    lines += ["  use_sim_time             true       (default true here)", "",
+              f"subscribes {ifc.JOINT_STATES} (sensor_msgs/JointState: velocity omega_r, omega_b; "
+              f"turntable effort T_m)",
+              f"publishes  {ifc.TORQUE_CMD} (std_msgs/Float64, N·m)", "",
+              f"example: {exe} --ros-args --params-file config/fig12.yaml -p setpoint_rad_s:=5.0"]
+    return "\n".join(lines)
+
+
+def _value(v):
+    # "inf"/"-inf" strings (CLI or YAML) for the output limits; ints become floats in the gains
+    if isinstance(v, str) and v.strip().lower() in ("inf", "+inf", ".inf", "-inf", "-.inf"):
+        return float(v.replace(".", ""))
+    return v
+
+
+def build_node(kind: str):
+    from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    cls, gains_type, name = CONTROLLERS[kind]
+    names = gains_type.names()
+    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+    class ControllerNode(Node):
+        def __init__(self) -> None:
+            super().__init__(name, namespace=ifc.NAMESPACE)
+            overrides = getattr(self, "_parameter_overrides", {})
+            if "use_sim_time" not in overrides:
+                self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+            known = set(names) | set(NODE_PARAMETERS) | {"use_sim_time", "start_type_description_service"}
+            unknown = sorted(set(overrides) - known)
+            if unknown:
+                raise ParameterError(f"unknown parameter {unknown[0]!r} for {ifc.NAMESPACE}/{name} "
+                                     f"(see {name}_node --help)")
+            defaults = gains_type()
+            for n in names:
+                self.declare_parameter(n, getattr(defaults, n),
+                                       ParameterDescriptor(description=DESCRIPTIONS[n], dynamic_typing=True))
+            for n, (value, text) in NODE_PARAMETERS.items():
+                self.declare_parameter(n, value, ParameterDescriptor(description=text, dynamic_typing=True))
+            gains = gains_type.from_mapping({n: _value(self.get_parameter(n).value) for n in names})
+            self.state_timeout_s = self._check_timeout(self.get_parameter("state_timeout_s").value)
+            self.ctrl = cls(gains)
+            self._SetParametersResult = SetParametersResult
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, reliable)
+            self.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, reliable)
+            self.msg = Float64()
+            self._names: tuple = ()
+            self.index: tuple[int, int] | None = None
+            self.t_last: float | None = None
+            self.wall_last: float | None = None
+            self.frozen = False
+            self.bad_states = 0
+            from rclpy.clock import Clock, ClockType
+
+            self.create_timer(0.1, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            shown = ", ".join(f"{n}={getattr(gains, n):.6g}" for n in names if n in ("setpoint_rad_s", "K_p", "K_i",
+                                                                                       "impedance_nm_s_rad"))
+            self.get_logger().info(f"{kind} ready: {shown}")
+
+        @staticmethod
+        def _check_timeout(v) -> float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ParameterError(f"parameter state_timeout_s={v!r}: expected a number > 0 s")
+            return float(v)
+
+        def _on_set_parameters(self, parameters):
+            changes = {p.name: _value(p.value) for p in parameters if p.name in names}
+            try:
+                for p in parameters:
+                    if p.name == "state_timeout_s":
+                        self._check_timeout(p.value)
+                gains = gains_type.from_mapping(changes, base=self.ctrl.gains) if changes else self.ctrl.gains
+            except ParameterError as exc:
+                self.get_logger().warning(f"rejected parameter change: {exc}")
+                return self._SetParametersResult(successful=False, reason=str(exc))
+            for p in parameters:
+                if p.name == "state_timeout_s":
+                    self.state_timeout_s = float(p.value)
+            if changes:
+                self.ctrl.set_gains(gains)
+                self.get_logger().info("gains changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
+            return self._SetParametersResult(successful=True)
+
+        def _watch(self) -> None:
+            if (not self.frozen and self.wall_last is not None
+                    and time.monotonic() - self.wall_last > self.state_timeout_s):
+                self.frozen = True
+                self.get_logger().warning(
+                    f"no joint_states for {time.monotonic() - self.wall_last:.2f} s: integrator frozen "
+                    f"(last state t={self.t_last:.6f} s)")
+
+        def _on_state(self, msg) -> None:
+            if self.index is None or tuple(msg.name) != self._names:
+                try:
+                    self._names = tuple(msg.name)
+                    self.index = (self._names.index(ifc.JOINT_NAMES[0]), self._names.index(ifc.JOINT_NAMES[1]))
+                except ValueError:
+                    self.index = None
+                    self.bad_states += 1
+                    self.get_logger().warning(f"joint_states without joints {ifc.JOINT_NAMES}: {list(msg.name)}",
+                                              throttle_duration_sec=5.0)
+                    return
+            ir, ib = self.index
+            try:
+                w_r, w_b = msg.velocity[ir], msg.velocity[ib]
+                T_m = msg.effort[ir] if len(msg.effort) > ir else 0.0
+            except IndexError:
+                self.bad_states += 1
+                return
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if not (math.isfinite(w_r) and math.isfinite(w_b) and math.isfinite(T_m)):
+                self.bad_states += 1
+                self.get_logger().warning(f"non-finite state at t={t:.6f} s ignored", throttle_duration_sec=5.0)
+                return
+            if self.t_last is not None and t < self.t_last:
+                self.get_logger().info(f"state time went back from {self.t_last:.6f} s to {t:.6f} s "
+                                       f"(plant reset): controller reset")
+                self.ctrl.reset()
+            elif self.frozen:
+                self.ctrl.skip_gap()
+                self.get_logger().info(f"joint_states back at t={t:.6f} s: controller resumes")
+            self.frozen = False
+            self.t_last = t
+            self.wall_last = time.monotonic()
+            self.msg.data = float(self.ctrl.update(t, w_r, w_b, T_m))
+            self.pub.publish(self.msg)
+
+    return ControllerNode
+
+
+def run(kind: str, argv: list[str]) -> int:
+    exe = node_name(kind) + "_node"
+    user_args = argv[1:]
+    if "--ros-args" in user_args:
+        user_args = user_args[:user_args.index("--ros-args")]
+    if any(a in ("-h", "--help") for a in user_args):
+        print(_help(kind))
+        return 0
+    if user_args:
+        print(f"{exe}: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "
+              f"see --help)", file=sys.stderr)
+        return 2
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    from drillstring_sim.plant_node import _stop_on_signals, make_executor
+
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line
+        print(f"{exe}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
+        return 2
+    node = None
+    try:
+        Node = build_node(kind)
+        try:
+            node = Node()
+        except ParameterError as exc:
+            print(f"{exe}: error: {exc}", file=sys.stderr)
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        stop = _stop_on_signals()
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def softspeed_main(argv=None) -> int:
+    return run("softspeed", sys.argv if argv is None else argv)
+
+
+def ztorque_main(argv=None) -> int:
+    return run("ztorque", sys.argv if argv is None else argv)
+
+
+def stiff_pi_main(argv=None) -> int:
+    return run("stiff-pi", sys.argv if argv is None else argv)
+
+
+def main(argv=None) -> int:
+    """``controller_node NAME [--ros-args ...]`` for any controller but pid (use pid_node)."""
+    argv = sys.argv if argv is None else argv
+    choices = [k for k in CONTROLLERS if k != "pid"]
+    if len(argv) < 2 or argv[1] in ("-h", "--help"):
+        print(f"usage: controller_node {{{','.join(choices)}}} [--ros-args ...]   (pid: use pid_node)")
+        return 0 if len(argv) >= 2 else 2
+    if argv[1] not in choices:
+        print(f"controller_node: error: unknown controller {argv[1]!r} (one of: {', '.join(choices)})",
+              file=sys.stderr)
+        return 2
+    return run(argv[1], [argv[0], *argv[2:]])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
