@@ -130,9 +130,10 @@ def _node_class():
     class RerunBridge(Node):
         """Subscribes to the contract's topics and forwards batches to a RecordingStream."""
 
-        def __init__(self, rec, **kwargs):
+        def __init__(self, **kwargs):
             super().__init__("rerun_bridge", namespace=interfaces.NAMESPACE, **kwargs)
-            self.rec = rec
+            self.rec = None
+            self.received = 0
             flush = self.declare_parameter("flush_period_s", 0.1).value
             depth = self.declare_parameter("queue_depth", 2000).value
             if not isinstance(flush, (int, float)) or not (math.isfinite(flush) and 0 < flush <= 10):
@@ -154,7 +155,39 @@ def _node_class():
                 f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
                 f"on timeline 'sim_time' (flush every {flush} s)")
 
+        def attach(self, rec):
+            self.rec = rec
+
+        def make_executor(self):
+            # rclpy's experimental EventsExecutor would be cheaper but cannot pass the message info
+            # (source timestamps) the stampless topics are paired by.
+            from rclpy.executors import SingleThreadedExecutor
+
+            executor = SingleThreadedExecutor()
+            executor.add_node(self)
+            return executor
+
+        def drain(self, executor, quiet_s: float = 0.2, max_s: float = 3.0):
+            """After a stop request: take what was published before it (the backlog DDS holds).
+
+            Stops once a joint_states published after the request arrived (caught up), when
+            nothing came for ``quiet_s`` (publishers gone), or after ``max_s``.
+            """
+            import time
+
+            stop_ns = time.time_ns()  # source timestamps are system-clock times
+            deadline = time.monotonic() + max_s
+            last, quiet_since = self.received, time.monotonic()
+            while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
+                newest = self.assembler.newest_published_ns
+                if newest is not None and newest >= stop_ns:
+                    break
+                executor.spin_once(timeout_sec=0.02)
+                if self.received != last:
+                    last, quiet_since = self.received, time.monotonic()
+
         def _on_joint_state(self, msg, info):
+            self.received += 1
             stamp = msg.header.stamp
             ok = self.assembler.joint_state(stamp.sec * 1_000_000_000 + stamp.nanosec, info["source_timestamp"],
                                             msg.name, msg.position, msg.velocity, msg.effort)
@@ -168,12 +201,14 @@ def _node_class():
             scalar = self.assembler.scalar
 
             def callback(msg, info):
+                self.received += 1
                 scalar(quantity, info["source_timestamp"], msg.data)
 
             return callback
 
         def flush(self, final: bool = False):
-            self.assembler.flush(self.rec, final=final)
+            if self.rec is not None:
+                self.assembler.flush(self.rec, final=final)
 
         def close(self):
             """Flush every buffered row and close the recording (idempotent)."""
@@ -195,8 +230,11 @@ def _node_class():
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
 
     from drillstring_sim.errors import DrillstringError
@@ -208,22 +246,23 @@ def main(argv: list[str] | None = None) -> int:
     except DrillstringError as exc:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=["rerun_bridge", *argv])
+    # Our own SIGINT/SIGTERM handling: stop spinning, take what DDS already delivered, then close.
+    stop = threading.Event()
+    rclpy.init(args=["rerun_bridge", *argv], signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        rec = open_sinks(args)
+        node = _node_class()()  # validates the ROS parameters before any file is touched
+        node.attach(open_sinks(args))
         if args.serve:
             print(f"rerun_bridge: serving gRPC on {args.bind}:{args.port}; connect a viewer with: "
                   f"rerun {serve_url(args.bind, args.port)}", flush=True)
-        node = _node_class()(rec)
         if args.save:
             node.get_logger().info(f"saving to {os.path.abspath(args.save)}")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        executor = node.make_executor()
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        node.drain(executor)
     except DrillstringError as exc:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
@@ -231,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if node is not None:
             node.close()
             node.destroy_node()

@@ -54,7 +54,7 @@ SERIES: dict[str, tuple[str, str, tuple[int, int, int]]] = {
     "alpha_b": ("acceleration/alpha_b", "α_b bit acceleration [rad/s²]", (148, 103, 189)),
     "theta_br": ("relative/theta_br", "θ_br = θ_b − θ_r [rad]", (140, 86, 75)),
     "omega_br": ("relative/omega_br", "ω_br = ω_b − ω_r [rad/s]", (227, 119, 194)),
-    "stuck": ("phase/stuck", "stick phase (1 = stuck, 0 = slip)", (214, 39, 40)),
+    "stuck": ("phase/stuck", "stick phase [1 = stuck, 0 = slip]", (214, 39, 40)),
 }
 PHASE_PLANE = "phase_plane/trajectory"
 
@@ -161,7 +161,7 @@ class PhasePlane:
         segments = phase_segments(theta_br, omega_br, self.previous)
         self.previous = (float(segments[-1, 1, 0]), float(segments[-1, 1, 1]))
         rec.send_columns(PHASE_PLANE, indexes=[_time_column(t_ns)],
-                         columns=rr.LineStrips2D.columns(strips=list(segments)))
+                         columns=rr.LineStrips2D.columns(strips=segments))  # (n, 2, 2): one strip per row
 
 
 def send_frame(rec, t_ns, columns: Mapping[str, np.ndarray], phase: PhasePlane | None = None) -> None:
@@ -285,9 +285,12 @@ class Assembler:
     message *published* no later than it (publication times: DDS source
     timestamps live, MCAP ``publish_time`` in bags), which is exact when the
     plant publishes joint_states first in each step.  A stampless message is
-    kept pending until a joint_states message published after it has arrived
-    (or until :meth:`flush` with ``final=True``); messages published before
-    the first joint_states are counted in :attr:`unpaired` and dropped.
+    kept pending until a joint_states message published after it has arrived;
+    at the end (:meth:`flush` with ``final=True``) the newest joint_states
+    takes the samples published less than one joint_states interval after
+    it.  Samples that cannot be paired (published before the first
+    joint_states, or after the last one's interval) are counted in
+    :attr:`unpaired` and dropped, never given a wrong stamp.
     """
 
     def __init__(self, joint_names=("turntable", "bit"), history: int = 20_000):
@@ -305,6 +308,7 @@ class Assembler:
         self.rows = {q: 0 for q in (*JOINT_STATE_QUANTITIES, *STAMPLESS_QUANTITIES)}
         self.unpaired = 0
         self.bad_joint_states = 0
+        self.newest_published_ns: int | None = None  # newest joint_states received (publication time)
 
     def _indices(self, names) -> tuple[int, int] | None:
         key = tuple(names)
@@ -328,6 +332,8 @@ class Assembler:
         self._js_cols.append((tr, wr, Tm, tb, wb, Tf, tb - tr, wb - wr))
         self._new_src.append(published_ns)
         self._new_stamp.append(stamp_ns)
+        if self.newest_published_ns is None or published_ns > self.newest_published_ns:
+            self.newest_published_ns = published_ns
         return True
 
     def scalar(self, quantity: str, published_ns: int, value: float) -> None:
@@ -381,6 +387,10 @@ class Assembler:
                 self._pending[quantity] = ([], [])
             j = np.searchsorted(self._hist_src, src, side="right") - 1
             paired = j >= 0
+            if final and len(self._hist_src) > 1:
+                # past the newest joint_states: only within one (median) publication interval of it
+                interval = np.median(np.diff(self._hist_src[-200:]))
+                paired &= (src <= newest) | (src - newest < interval)
             self.unpaired += int((~paired).sum())
             if not paired.any():
                 continue
