@@ -134,6 +134,7 @@ def _node_class():
             super().__init__("rerun_bridge", namespace=interfaces.NAMESPACE, **kwargs)
             self.rec = None
             self.received = 0
+            self.trailing = "pair"
             flush = self.declare_parameter("flush_period_s", 0.1).value
             depth = self.declare_parameter("queue_depth", 2000).value
             if not isinstance(flush, (int, float)) or not (math.isfinite(flush) and 0 < flush <= 10):
@@ -178,10 +179,14 @@ def _node_class():
             stop_ns = time.time_ns()  # source timestamps are system-clock times
             deadline = time.monotonic() + max_s
             last, quiet_since = self.received, time.monotonic()
-            while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet_s:
+            self.trailing = "drop"  # unless the stream turns out to have ended
+            while time.monotonic() < deadline:
+                if time.monotonic() - quiet_since >= quiet_s:
+                    self.trailing = "pair"  # nothing more is coming: the newest state is the last
+                    break
                 newest = self.assembler.newest_published_ns
                 if newest is not None and newest >= stop_ns:
-                    break
+                    break  # caught up with the stop request
                 executor.spin_once(timeout_sec=0.02)
                 if self.received != last:
                     last, quiet_since = self.received, time.monotonic()
@@ -208,7 +213,7 @@ def _node_class():
 
         def flush(self, final: bool = False):
             if self.rec is not None:
-                self.assembler.flush(self.rec, final=final)
+                self.assembler.flush(self.rec, final=final, trailing=self.trailing)
 
         def close(self):
             """Flush every buffered row and close the recording (idempotent)."""

@@ -285,12 +285,13 @@ class Assembler:
     message *published* no later than it (publication times: DDS source
     timestamps live, MCAP ``publish_time`` in bags), which is exact when the
     plant publishes joint_states first in each step.  A stampless message is
-    kept pending until a joint_states message published after it has arrived;
-    at the end (:meth:`flush` with ``final=True``) the newest joint_states
-    takes the samples published less than one joint_states interval after
-    it.  Samples that cannot be paired (published before the first
-    joint_states, or after the last one's interval) are counted in
-    :attr:`unpaired` and dropped, never given a wrong stamp.
+    kept pending until a joint_states message published after it has arrived.
+    At the end (:meth:`flush` with ``final=True``) the samples published
+    after the newest joint_states belong to it if the stream has ended
+    (``trailing="pair"``: a finished bag, publishers gone) and are dropped
+    if it has not (``trailing="drop"``: the bridge stopped while the plant
+    runs, so their own joint_states was never taken).  Samples that cannot be
+    paired are counted in :attr:`unpaired` and dropped, never misstamped.
     """
 
     def __init__(self, joint_names=("turntable", "bit"), history: int = 20_000):
@@ -345,8 +346,10 @@ class Assembler:
     def pending(self) -> int:
         return len(self._js_t) + sum(len(v[0]) for v in self._pending.values())
 
-    def flush(self, rec, final: bool = False) -> int:
-        """Send everything resolvable; returns the number of rows sent."""
+    def flush(self, rec, final: bool = False, trailing: str = "pair") -> int:
+        """Send everything resolvable (with ``final``: everything); returns the number of rows sent."""
+        if trailing not in ("pair", "drop"):
+            raise ValueError(f"trailing={trailing!r}: expected 'pair' or 'drop'")
         sent = 0
         if self._js_t:
             t = np.asarray(self._js_t, dtype=np.int64)
@@ -387,10 +390,8 @@ class Assembler:
                 self._pending[quantity] = ([], [])
             j = np.searchsorted(self._hist_src, src, side="right") - 1
             paired = j >= 0
-            if final and len(self._hist_src) > 1:
-                # past the newest joint_states: only within one (median) publication interval of it
-                interval = np.median(np.diff(self._hist_src[-200:]))
-                paired &= (src <= newest) | (src - newest < interval)
+            if final and trailing == "drop":
+                paired &= src <= newest
             self.unpaired += int((~paired).sum())
             if not paired.any():
                 continue

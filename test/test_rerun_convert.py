@@ -159,3 +159,47 @@ def test_rerun_reads_our_mcap_bags_directly(bag, result):
     order = np.argsort(t, kind="stable")
     np.testing.assert_array_equal(t[order], seconds_to_ns(result.t))
     np.testing.assert_array_equal(v[order], np.column_stack([result.omega_r, result.omega_b]))
+
+
+REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "fig12"
+
+
+def test_convert_reference_bag_matches_bag_and_core(tmp_path):
+    """The real nodes' fig12 bag: joint_states exactly as recorded; the 10 Hz quantities at their own states."""
+    from drillstring_sim.bag import BagReader
+    from drillstring_sim.model import driving_torque
+    from drillstring_sim.parameters import PlantParameters
+    from drillstring_sim.rerun_convert import convert
+
+    assert REFERENCE.is_dir(), "reference bag bags/fig12 missing"
+    out = tmp_path / "fig12.rrd"
+    info = convert(REFERENCE, out)
+    data = read_rrd(out)
+    stamps, vel = [], []
+    for _, _, msg in BagReader(REFERENCE).decoded([interfaces.JOINT_STATES]):
+        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        vel.append(msg.velocity)
+    order = np.argsort(stamps, kind="stable")
+    stamps, vel = np.asarray(stamps)[order], np.asarray(vel)[order]
+    t, v = data["velocities/omega_b"]
+    np.testing.assert_array_equal(t, stamps)
+    np.testing.assert_array_equal(v, vel[:, 1])
+    np.testing.assert_array_equal(data["velocities/omega_r"][1], vel[:, 0])
+    # the 10 Hz stampless quantities sit at the state they were computed from: the model's
+    # identities (eqs. 13, 15) hold exactly with that state's joint_states values
+    params = PlantParameters()
+    js = {e: dict(zip(*data[e])) for e in ("angles/theta_r", "velocities/omega_r", "angles/theta_b",
+                                           "velocities/omega_b", "torques/T_fb")}
+    t_eb, v_eb = data["torques/T_eb"]
+    assert len(t_eb) > 1000
+    for tq, value in zip(t_eb, v_eb):
+        x = [js[e][tq] for e in ("angles/theta_r", "velocities/omega_r", "angles/theta_b", "velocities/omega_b")]
+        assert value == driving_torque(*x, params), tq
+    t_a, v_a = data["acceleration/alpha_b"]
+    t_s, v_s = data["phase/stuck"]
+    np.testing.assert_array_equal(t_a, t_eb)
+    np.testing.assert_array_equal(t_s, t_eb)
+    expect = np.where(v_s > 0, 0.0, (v_eb - np.array([js["torques/T_fb"][tq] for tq in t_a])) / params.J_b)
+    np.testing.assert_allclose(v_a, expect, rtol=1e-12, atol=1e-9)
+    assert v_s.any() and not v_s.all()
+    assert info["rows"]["torque_cmd"] == BagReader(REFERENCE).topics[interfaces.TORQUE_CMD].message_count

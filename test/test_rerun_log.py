@@ -23,7 +23,7 @@ class FakeRecording:
         self.sent[quantity] = (np.concatenate([t0, t]), np.concatenate([v0, values]))
 
 
-def run_assembler(events, flush_every=7):
+def run_assembler(events, flush_every=7, trailing="pair"):
     rec = FakeRecording()
     original = rerun_log.send_series, rerun_log.PhasePlane.send
     rerun_log.send_series = lambda _rec, q, t, v: rec.send(q, np.asarray(t), np.asarray(v, float))
@@ -39,7 +39,7 @@ def run_assembler(events, flush_every=7):
                 a.scalar(q, pub, value)
             if i % flush_every == 0:
                 a.flush(None)
-        a.flush(None, final=True)
+        a.flush(None, final=True, trailing=trailing)
     finally:
         rerun_log.send_series, rerun_log.PhasePlane.send = original
     return a, rec.sent
@@ -70,17 +70,23 @@ def test_stampless_samples_get_the_stamp_of_their_step_whatever_the_arrival_orde
     np.testing.assert_array_equal(t // 10, v)  # each value sits at its own step's stamp
 
 
-def test_samples_before_the_first_and_far_after_the_last_joint_state_are_dropped_not_misstamped():
+def test_samples_before_the_first_joint_state_and_unfinished_tails_are_dropped_not_misstamped():
     events = [("q", "alpha_b", 5, 99.0),  # before any joint_states
               ("js", 0, 1_000), ("q", "alpha_b", 1_100, 0.0),
               ("js", 10, 2_000), ("q", "alpha_b", 2_100, 10.0),
               ("js", 20, 3_000), ("q", "alpha_b", 3_100, 20.0),
-              ("q", "alpha_b", 9_000, 666.0)]  # its joint_states never arrived (bridge stopped)
-    a, sent = run_assembler(events, flush_every=100)
-    t, v = sent["alpha_b"]
-    np.testing.assert_array_equal(t, [0, 10, 20])
-    np.testing.assert_array_equal(v, [0.0, 10.0, 20.0])
-    assert a.unpaired == 2
+              ("q", "alpha_b", 9_000, 30.0)]  # published after the newest joint_states received
+    # stream ended (bag, plant stopped): the trailing samples belong to the last state
+    a, sent = run_assembler(events, flush_every=100, trailing="pair")
+    np.testing.assert_array_equal(sent["alpha_b"][0], [0, 10, 20, 20])
+    np.testing.assert_array_equal(sent["alpha_b"][1], [0.0, 10.0, 20.0, 30.0])
+    assert a.unpaired == 1
+    # stream still running (bridge stopped first, drained up to its stop request): a sample
+    # after the newest state taken may belong to a state never taken, so it is dropped
+    a, sent = run_assembler(events, flush_every=100, trailing="drop")
+    np.testing.assert_array_equal(sent["alpha_b"][0], [0, 10])
+    np.testing.assert_array_equal(sent["alpha_b"][1], [0.0, 10.0])
+    assert a.unpaired == 3
 
 
 def test_joint_state_order_by_name_and_relative_quantities():
