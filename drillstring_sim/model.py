@@ -127,6 +127,7 @@ def make_outputs(p: PlantParameters, drive_mode: str):
     mu_cb, d_mu, decay = p.mu_cb, p.mu_sb - p.mu_cb, p.gamma / p.v_f
     torque = drive_mode == "torque"
     exp = math.exp
+    new = tuple.__new__  # PlantOutputs(...) without the keyword-argument wrapper (hot loop)
 
     def out(t, x, stuck, direction, u):
         tr, wr, tb, wb = x
@@ -138,7 +139,7 @@ def make_outputs(p: PlantParameters, drive_mode: str):
             T_fb = direction * RW * (mu_cb + d_mu * exp(-decay * direction * wb))
             alpha_b = (T_eb - T_fb) * inv_Jb
         T_m = u if torque else t_s + c_r * wr
-        return PlantOutputs(t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck)
+        return new(PlantOutputs, (t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck))
     return out
 
 
