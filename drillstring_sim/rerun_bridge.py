@@ -44,9 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rerun_bridge",
         description="Log the drillstring plant's topics to Rerun on the sim_time timeline "
                     "(headless: no viewer is started unless --spawn is given).",
-        epilog="At least one of --save, --serve, --connect, --spawn is required; they combine. "
-               "ROS arguments follow --ros-args (e.g. -p flush_period_s:=0.05, -r __ns:=/other). "
-               "Entities, timeline and blueprint: docs/rerun.md.")
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="At least one of --save, --serve, --connect, --spawn is required; they combine.\n\n"
+               f"subscribes {interfaces.JOINT_STATES} (sim_time = header.stamp) and\n           "
+               + "\n           ".join(t for t, _ in STAMPLESS_TOPICS.values())
+               + "\n           (stampless: paired with the newest joint_states published before them)\n"
+               "ROS parameters (after --ros-args, e.g. -p flush_period_s:=0.05):\n"
+               "  flush_period_s  0.1   how often buffered rows are sent to Rerun [s, wall clock]\n"
+               "  queue_depth     2000  subscription history per topic [messages]\n"
+               "Entities, timeline, blueprint, remote viewing: docs/rerun.md.")
     p.add_argument("--save", metavar="FILE.rrd", help="write the recording to this .rrd file "
                    "(written continuously; complete on SIGINT/SIGTERM)")
     p.add_argument("--force", action="store_true", help="replace the --save file if it exists")
@@ -87,6 +93,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return args
 
 
+def check_port_free(bind: str, port: int) -> None:
+    """Fail early and clearly: the SDK's server reports a taken port only in its log, later."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind((bind, port))
+        except OSError as exc:
+            raise ConfigError(f"--serve on {bind}:{port}: cannot listen ({exc.strerror}); "
+                              f"choose another --port") from None
+
+
 def serve_url(bind: str, port: int) -> str:
     host = bind
     if bind in ("0.0.0.0", "::"):
@@ -107,6 +126,7 @@ def open_sinks(args, recording_id: str | None = None):
     if args.save:
         sinks.append(rr.FileSink(str(args.save)))
     if args.serve:
+        check_port_free(args.bind, args.port)
         sinks.append(rr.GrpcServerSink(bind_ip=args.bind, port=args.port))
     if args.connect:
         sinks.append(rr.GrpcSink(args.connect))
@@ -119,6 +139,7 @@ def open_sinks(args, recording_id: str | None = None):
 
 
 def _node_class():
+    from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -135,12 +156,18 @@ def _node_class():
             self.rec = None
             self.received = 0
             self.trailing = "pair"
-            flush = self.declare_parameter("flush_period_s", 0.1).value
-            depth = self.declare_parameter("queue_depth", 2000).value
-            if not isinstance(flush, (int, float)) or not (math.isfinite(flush) and 0 < flush <= 10):
-                raise ParameterError(f"flush_period_s={flush!r}: must be in (0, 10] s")
-            if not isinstance(depth, int) or depth < 1:
-                raise ParameterError(f"queue_depth={depth!r}: must be an integer >= 1")
+            def param(name, default, text):  # any type accepted here, validated below (one clear line)
+                return self.declare_parameter(
+                    name, default, ParameterDescriptor(description=text, dynamic_typing=True)).value
+
+            flush = param("flush_period_s", 0.1, "how often buffered rows are sent to Rerun [s, wall clock]")
+            depth = param("queue_depth", 2000, "subscription history per topic [messages]")
+            if isinstance(flush, bool) or not isinstance(flush, (int, float)) or not (
+                    math.isfinite(flush) and 0 < flush <= 10):
+                raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in (0, 10] s")
+            if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+                raise ParameterError(f"parameter queue_depth={depth!r}: must be an integer >= 1")
+            flush = float(flush)
             # BEST_AVAILABLE: reliable if every publisher is, else best effort (never incompatible).
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                              reliability=ReliabilityPolicy.BEST_AVAILABLE,
@@ -151,13 +178,14 @@ def _node_class():
                 msg_type = Bool if kind == "bool" else Float64
                 self.create_subscription(msg_type, topic, self._make_scalar_cb(quantity), qos)
             self._warned_js = False
+            self.flush_period_s = flush
             self.timer = self.create_timer(flush, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
-            self.get_logger().info(
-                f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
-                f"on timeline 'sim_time' (flush every {flush} s)")
 
         def attach(self, rec):
             self.rec = rec
+            self.get_logger().info(
+                f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
+                f"on timeline 'sim_time' (flush every {self.flush_period_s} s)")
 
         def make_executor(self):
             # rclpy's experimental EventsExecutor would be cheaper but cannot pass the message info
@@ -219,9 +247,12 @@ def _node_class():
             """Flush every buffered row and close the recording (idempotent)."""
             if self.rec is None:
                 return
-            self.flush(final=True)
             a = self.assembler
-            self.rec.flush()
+            try:
+                self.flush(final=True)
+                self.rec.flush()
+            except RuntimeError as exc:  # a sink failed (e.g. the viewer went away)
+                self.get_logger().error(f"Rerun sink: {exc}")
             self.rec.disconnect()
             self.rec = None
             self.get_logger().info(

@@ -184,13 +184,17 @@ def test_bad_arguments_give_one_line_and_status_2(tmp_path):
     for argv, word in [([], "--save"), (["--save", str(existing)], "--force"), (["--save", str(tmp_path / "x.txt")], "x.txt"),
                        (["--save", str(tmp_path / "nodir" / "x.rrd")], "nodir"),
                        (["--serve", "--port", "70000"], "70000"), (["--serve", "--bind", "localhost!"], "localhost!"),
-                       (["--connect", "http://x"], "http://x")]:
+                       (["--connect", "http://x"], "http://x"),
+                       (["--save", str(tmp_path / "a.rrd"), "--ros-args", "-p", "flush_period_s:=-1.0"], "-1.0"),
+                       (["--save", str(tmp_path / "b.rrd"), "--ros-args", "-p", "flush_period_s:=abc"], "abc"),
+                       (["--save", str(tmp_path / "c.rrd"), "--ros-args", "-p", "queue_depth:=0"], "queue_depth")]:
         p = subprocess.run([executable("rerun_bridge"), *argv], capture_output=True, text=True, timeout=60,
                            env=ros_env())
         assert p.returncode == 2, (argv, p.stderr)
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and word in lines[0] and "Traceback" not in p.stderr, (argv, p.stderr)
     assert existing.read_bytes() == b"recorded"
+    assert not list(tmp_path.glob("[abc].rrd"))  # bad parameters: no file created
 
 
 def test_help_names_headless_modes():
@@ -252,11 +256,15 @@ def _listening(port: int) -> set[str]:
 
 
 def test_serve_listens_on_localhost_only_and_prints_url(tmp_path):
-    port = 20000 + (hash(str(tmp_path)) % 20000)
+    port = _free_port()
     with Processes(ros_env(), log_dir=tmp_path) as procs:
         procs.start("bridge", [executable("rerun_bridge"), "--serve", "--port", str(port)])
         wait_for(lambda: "rerun+http://127.0.0.1:" in procs.log("bridge"), 30, what="URL printed")
         addrs = wait_for(lambda: _listening(port), 10, what="port listening")
+        # a second bridge on the same port: one clear line, status 2
+        p = subprocess.run([executable("rerun_bridge"), "--serve", "--port", str(port)], capture_output=True,
+                           text=True, timeout=60, env=ros_env())
+        assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and str(port) in p.stderr, p.stderr
     assert addrs == {"0100007F"}, addrs  # 127.0.0.1 only
     assert f"rerun+http://127.0.0.1:{port}/proxy" in procs.log("bridge")
 
