@@ -144,7 +144,7 @@ class Stepper:
         self.velocity_drive = drive_mode == "velocity"
         T_sb, c, k = p.T_sb, p.c, p.k
         self._T_sb = T_sb
-        self._dt, self._n_h = None, (1, 0.0)  # last dt and its sub-steps
+        self._sub = (None, 1, 0.0)  # (dt, number, length) of the last dt's sub-steps: one attribute, thread-safe
 
         def g_stick(y):  # > 0 while stuck: |T_eb| below the static limit (ω_b = 0)
             return T_sb - abs(c * y[1] + k * (y[0] - y[2]))
@@ -165,14 +165,13 @@ class Stepper:
             return self._stick
         return self._forward if direction > 0.0 else self._backward
 
-    def _sub_steps(self, dt: float) -> tuple[int, float]:
-        """Number and nominal length of the RK4 sub-steps covering ``dt`` (cached per ``dt``)."""
-        if dt != self._dt:  # also true for NaN
-            if not (dt > 0.0 and math.isfinite(dt)):
-                raise ParameterError(f"step dt={dt!r}: must be a finite number > 0 s")
-            n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
-            self._dt, self._n_h = dt, (n_sub, dt / n_sub)
-        return self._n_h
+    def _sub_steps(self, dt: float) -> tuple[float, int, float]:
+        """``(dt, number, nominal length)`` of the RK4 sub-steps covering ``dt`` (cached)."""
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ParameterError(f"step dt={dt!r}: must be a finite number > 0 s")
+        n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
+        self._sub = sub = (dt, n_sub, dt / n_sub)
+        return sub
 
     def advance(self, state: IntegratorState, u: float, dt: float):
         """Advance ``state`` by ``dt`` seconds under a constant input ``u``; see :func:`advance`."""
@@ -184,7 +183,10 @@ class Stepper:
 
         Returns ``(t + dt, x, stuck, direction, events)``.
         """
-        n_sub, h_nom = self._n_h if dt == self._dt else self._sub_steps(dt)
+        sub = self._sub
+        if sub[0] != dt:  # also true for NaN
+            sub = self._sub_steps(dt)
+        _, n_sub, h_nom = sub
         if self.velocity_drive:
             x = (x[0], float(u), x[2], x[3])
         rhs, g = self._stick if stuck else (self._forward if direction > 0.0 else self._backward)
