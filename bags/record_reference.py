@@ -71,12 +71,11 @@ def record(name: str, out_dir: Path) -> Path:
         return procs[-1][0]
 
     expected = 15 if spec["controller"] else 14
-    rec = start("recorder", [str(BIN / "recorder"), "-o", str(out), "--compression", "zstd"])
+    rec = start("recorder", [str(BIN / "recorder"), "-o", str(out), "--compression", "zstd",
+                             "--realtime-priority", "20"])
     # plant and PID at lower CPU priority: on a loaded machine the recorder must keep up with them
     start("plant", ["nice", "-n", "10", str(BIN / "plant_node"), "--ros-args", "--params-file", params,
                     "-p", "start_paused:=true", *DECIMATE, *spec["plant"]])
-    if spec["controller"]:
-        start("pid", ["nice", "-n", "10", str(BIN / "pid_node"), "--ros-args", "--params-file", params])
     os.environ.update(ROS_DOMAIN_ID=env["ROS_DOMAIN_ID"], ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     rclpy.init()
     node = Node("reference_bag_recorder")
@@ -86,10 +85,19 @@ def record(name: str, out_dir: Path) -> Path:
     try:
         deadline = time.monotonic() + 60
         rec_log = log_dir / f"{name}-recorder.log"
-        while rec_log.read_text().count("Subscribed to topic") < expected:
-            if time.monotonic() > deadline:
-                raise SystemExit(f"recorder did not subscribe to {expected} topics:\n{rec_log.read_text()}")
-            rclpy.spin_once(node, timeout_sec=0.1)
+
+        def wait_subscribed(n):
+            while rec_log.read_text().count("Subscribed to topic") < n:
+                if time.monotonic() > deadline:
+                    raise SystemExit(f"recorder did not subscribe to {n} topics:\n{rec_log.read_text()}")
+                rclpy.spin_once(node, timeout_sec=0.1)
+
+        # the PID starts once the recorder has the plant's topics: its first state is then the
+        # plant's lockstep hand-shake re-publication of t=0, which the recorder gets too
+        wait_subscribed(14)
+        if spec["controller"]:
+            start("pid", ["nice", "-n", "10", str(BIN / "pid_node"), "--ros-args", "--params-file", params])
+        wait_subscribed(expected)
         call(node, node.create_client(Trigger, "/drillstring/plant/resume"), "resume")
         t0 = time.monotonic()
         while sim_t[0] < spec["duration_s"]:

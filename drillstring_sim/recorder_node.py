@@ -67,6 +67,9 @@ def build_parser(prog: str = "recorder") -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="rclpy executor: events (rclpy's C++ EventsExecutor, fastest; default) or single "
                         "(SingleThreadedExecutor)")
+    p.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+                   help="run with SCHED_FIFO priority P (1-99, needs the privilege; 0: normal scheduling): "
+                        "a recorder that is never starved stamps messages when they arrive")
     p.add_argument("--duration", type=float, default=0.0, metavar="S",
                    help="stop by itself after S seconds of wall time (0: run until stopped)")
     return p
@@ -79,6 +82,8 @@ def _check_args(args) -> None:
         v = getattr(args, name)
         if not (v == v and 0 <= v < float("inf")):
             raise DrillstringError(f"--{name.replace('_', '-')}={v!r}: must be a finite number >= 0")
+    if not 0 <= args.realtime_priority <= 99:
+        raise DrillstringError(f"--realtime-priority={args.realtime_priority!r}: expected 0-99 (0: off)")
     if args.max_bag_size < 0:
         raise DrillstringError(f"--max-bag-size={args.max_bag_size!r}: must be >= 0")
     if not (args.discovery_period > 0 and args.discovery_period < float("inf")):
@@ -239,6 +244,10 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
                  " (/drillstring/*, /clock, /diagnostics)"))
         executor = make_executor(args.executor)
         executor.add_node(node)
+        if args.realtime_priority:
+            from drillstring_sim.plant_node import set_priority
+
+            set_priority(args.realtime_priority, log)
         t_end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
         while not stop.is_set() and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.05)

@@ -55,7 +55,8 @@ def test_reference_bag_agrees_with_the_simulation(name):
     dt = case.settings.period_s
     k = np.rint(rows[:, 0] / dt).astype(int)
     assert np.allclose(rows[:, 0], k * dt, atol=1e-9), "stamps are not on the control grid"
-    assert np.all(np.diff(k) == 1), "joint_states of the reference run are not contiguous"
+    # contiguous; a repeated stamp is the plant's lockstep hand-shake re-publishing a state
+    assert np.all((np.diff(k) == 1) | (np.diff(k) == 0)), "joint_states of the reference run have gaps"
     assert k[0] <= 1 and k[-1] * dt >= case.duration_s - 1e-9, (k[0], k[-1])
     sim = simulated(name)
     k = k[k < len(sim.t)]
@@ -68,7 +69,8 @@ def test_reference_bag_agrees_with_the_simulation(name):
 
 
 def test_fig12_torque_commands_are_the_paper_pid(name="fig12"):
-    """mcap-ros2-support decodes the recorded commands; each answers the preceding state."""
+    """mcap-ros2-support decodes the bag; each recorded command is the paper's PID (core class) of
+    the states recorded before it."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -79,16 +81,16 @@ def test_fig12_torque_commands_are_the_paper_pid(name="fig12"):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         seq = [(ch.topic, msg) for _, ch, _, msg in reader.iter_decoded_messages(
             topics=["/drillstring/joint_states", "/drillstring/turntable/torque_cmd"])]
-    states = [m for t, m in seq if t == "/drillstring/joint_states"]
-    cmds = np.array([m.data for t, m in seq if t == "/drillstring/turntable/torque_cmd"])
+    assert seq[0][0] == "/drillstring/joint_states", "the bag starts with a command"
     pid = PID(case.pid)
-    from drillstring_sim.model import PlantOutputs
-
-    want = []
-    for m in states[: len(cmds)]:
-        t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-        y = PlantOutputs(t, m.position[0], m.velocity[0], m.position[1], m.velocity[1], 0.0,
-                         m.effort[0], 0.0, m.effort[1], False)
-        want.append(pid(t, y))
-    assert len(cmds) >= 15000
-    assert np.max(np.abs(cmds - np.array(want))) <= 1e-6 * np.max(np.abs(want))
+    got, want, u = [], [], None
+    for topic, m in seq:
+        if topic == "/drillstring/joint_states":
+            t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+            u = pid.update(t, m.velocity[0], m.velocity[1])
+        else:
+            got.append(m.data)
+            want.append(u)
+    got, want = np.array(got), np.array(want)
+    assert len(got) >= 15000
+    assert np.max(np.abs(got - want)) <= 1e-6 * np.max(np.abs(want))

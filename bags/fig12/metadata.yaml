@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 6762952184
+    nanoseconds: 14197309477
   starting_time:
-    nanoseconds_since_epoch: 1797221504539956112
-  message_count: 48057
+    nanoseconds_since_epoch: 1797222126486191928
+  message_count: 48046
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 7
+    message_count: 15
   - topic_metadata:
       name: /drillstring/bit/acceleration
       type: std_msgs/msg/Float64
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 15019
+    message_count: 15010
   - topic_metadata:
       name: /drillstring/relative/angle
       type: std_msgs/msg/Float64
@@ -294,28 +294,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
     message_count: 1501
   - topic_metadata:
-      name: /drillstring/turntable/torque_cmd
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 15019
-  - topic_metadata:
       name: /drillstring/turntable/velocity
       type: std_msgs/msg/Float64
       serialization_format: cdr
@@ -337,6 +315,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
     message_count: 1501
+  - topic_metadata:
+      name: /drillstring/turntable/torque_cmd
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 15009
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -344,9 +344,9 @@ rosbag2_bagfile_information:
   files:
   - path: fig12_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797221504539956112
+      nanoseconds_since_epoch: 1797222126486191928
     duration:
-      nanoseconds: 6762952184
-    message_count: 48057
+      nanoseconds: 14197309477
+    message_count: 48046
   custom_data: null
   ros_distro: jazzy

@@ -1,0 +1,199 @@
+"""The player node: recorded bytes and timing scaled by the rate, /clock from bag time, pause/resume
+services, run-time rate change; the plant topics of the Fig. 12 bag replayed into a fresh PID node
+reproduce the recorded torque commands."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from drillstring_sim.bag import BagReader, BagWriter, Qos
+from rosutil import Processes, executable, ros_env, wait_for
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[1]
+T0 = 1_700_000_000_000_000_000
+VEL = "/drillstring/bit/velocity"
+
+
+class Client:
+    """A small rclpy node in the test process (own context) for service and parameter calls."""
+
+    def __init__(self, env):
+        import rclpy
+        from rclpy.node import Node
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = Node("player_test_client", context=self.ctx)
+
+    def call(self, srv_type, name, request, timeout=20.0):
+        from rclpy.executors import SingleThreadedExecutor
+
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=timeout), f"service {name} not available"
+        future = client.call_async(request)
+        ex = SingleThreadedExecutor(context=self.ctx)
+        ex.add_node(self.node)
+        ex.spin_until_future_complete(future, timeout_sec=timeout)
+        ex.remove_node(self.node)
+        assert future.done(), f"{name}: no answer"
+        return future.result()
+
+    def trigger(self, name):
+        from std_srvs.srv import Trigger
+
+        return self.call(Trigger, name, Trigger.Request())
+
+    def set_rate(self, value):
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        req = SetParameters.Request(parameters=[Parameter(
+            name="rate", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+        return self.call(SetParameters, "/drillstring/player/set_parameters", req).results[0]
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)
+
+
+def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
+    src, out = tmp_path / "src", tmp_path / "replayed"
+    n = 400  # 4 s at 100 Hz
+    sent = [serialize_message(Float64(data=float(i))) for i in range(n)]
+    with BagWriter(src) as w:
+        w.add_topic(VEL, "std_msgs/msg/Float64", [Qos()])
+        for i, d in enumerate(sent):
+            w.write(VEL, d, T0 + i * 10_000_000)
+    env = ros_env()
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    client = Client(env)
+    try:
+        with Processes(env, log_dir=tmp_path) as procs:
+            rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", VEL, "/clock"])
+            player = procs.start("player", [executable("drillstring"), "play", str(src), "--clock", "50",
+                                            "--start-paused"])
+            assert client.trigger("/drillstring/player/is_paused").success
+            wait_for(lambda: procs.log("recorder").count("Subscribed to topic") == 2, 60,
+                     what="recorder subscribed to the player's topics")
+            assert not client.set_rate(-1.0).successful  # rejected, running value stays
+            t_resume = time.time_ns()
+            assert client.trigger("/drillstring/player/resume").success
+            assert not client.trigger("/drillstring/player/is_paused").success
+            wait_for(lambda: time.time_ns() - t_resume > 1.0e9, 5, what="1 s of playback at rate 1")
+            assert client.set_rate(4.0).successful  # the remaining ~3 s of bag time in ~0.75 s
+            assert player.wait(timeout=30) == 0, procs.log("player")
+            t_end = time.time_ns()
+            rec.send_signal(signal.SIGINT)
+            assert rec.wait(timeout=20) == 0, procs.log("recorder")
+    finally:
+        client.close()
+    r = BagReader(out)
+    got = list(r.messages([VEL]))
+    assert [m.data for m in got] == sent  # every message, in order, byte for byte
+    assert got[0].log_time_ns >= t_resume - 5_000_000, "published while paused"
+    span = (got[-1].log_time_ns - got[0].log_time_ns) / 1e9
+    assert 1.3 < span < 2.6, f"replay took {span:.2f} s (1 s at rate 1 + 3 s at rate 4 = 1.75 s expected)"
+    assert got[-1].log_time_ns <= t_end
+    clock = [deserialize_message(m.data, Clock).clock for m in r.messages(["/clock"])]
+    ticks = [c.sec * 10**9 + c.nanosec for c in clock]
+    assert len(ticks) >= 40 and ticks == sorted(ticks)
+    assert T0 <= ticks[0] and ticks[-1] <= T0 + 4_000_000_000 + 200_000_000
+
+
+def test_bad_options_and_bags_are_one_line_errors(tmp_path):
+    env = ros_env()
+    cases = [["play", str(REPO / "bags" / "fig12"), "--rate", "0"],
+             ["play", str(REPO / "bags" / "fig12"), "--start-offset", "nan"],
+             ["play", str(tmp_path / "nothing")], ["play", str(REPO / "README.md")]]
+    for argv in cases:
+        r = subprocess.run([executable("drillstring"), *argv], capture_output=True, text=True, timeout=30, env=env)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, (argv, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1, (argv, r.stderr)
+    h = subprocess.run([executable("player"), "--help"], capture_output=True, text=True, timeout=30)
+    assert h.returncode == 0 and "--rate" in h.stdout and "pause" in h.stdout
+
+
+def dedupe(values: np.ndarray) -> np.ndarray:
+    keep = np.ones(len(values), dtype=bool)
+    keep[1:] = values[1:] != values[:-1]
+    return values[keep]
+
+
+def _stamp_s(m: JointState) -> float:
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
+    """The PID node (plant not running) fed the recorded plant topics answers with the recorded
+    commands: same sequence, within 1e-9 of the largest command (the same arithmetic on the same
+    inputs: in practice bit-identical)."""
+    bag_dir = REPO / "bags" / "fig12"
+    ref = BagReader(bag_dir)
+    cmd_topic = "/drillstring/turntable/torque_cmd"
+    recorded = np.array([deserialize_message(m.data, Float64).data for m in ref.messages([cmd_topic])])
+    # replay the first 35 s of simulated time (stuck phase, breakaway at 30.26 s, spin-up)
+    until = next(m.log_time_ns for m in ref.messages(["/drillstring/joint_states"])
+                 if _stamp_s(deserialize_message(m.data, JointState)) >= 35.0)
+    duration_s = (until - ref.start_ns) / 1e9
+    out = tmp_path / "pid_replay"
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", cmd_topic])
+        procs.start("pid", [executable("pid_node"), "--ros-args", "--params-file",
+                            str(REPO / "config" / "fig12.yaml"),
+                            # replayed slower than recorded: the 0.2 s start-up pause of the lockstep
+                            # handshake must not look like a dead plant (integrator freeze)
+                            "-p", "state_timeout_s:=5.0",
+                            # its joint_states queue is 10 deep: on a loaded machine give it the CPU first
+                            "-p", "realtime_priority:=10"])
+        wait_for(lambda: "Subscribed to topic" in procs.log("recorder"), 60, what="recorder sees the PID")
+        player = procs.start("player", [executable("player"), str(bag_dir),
+                                        "--topics", "/drillstring/joint_states", "/clock",
+                                        "--playback-duration", f"{duration_s:.6f}", "--rate", "0.2",
+                                        "--wait-for-subscribers", "30"])
+        assert player.wait(timeout=120) == 0, procs.log("player")
+        mcap_file = out / "pid_replay_0.mcap"
+        sizes = []
+
+        def settled():  # the recorder flushes every 0.25 s: no growth for 1 s = all answers are in
+            sizes.append((time.monotonic(), mcap_file.stat().st_size))
+            old = [sz for t, sz in sizes if t < sizes[-1][0] - 1.0]
+            return old and old[-1] == sizes[-1][1]
+
+        wait_for(settled, 30, interval=0.1, what="the PID's answers recorded")
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=20) == 0, procs.log("recorder")
+    replayed = np.array([deserialize_message(m.data, Float64).data for m in BagReader(out).messages()])
+    # A state re-published by the lockstep hand-shake (same stamp) gets the same answer again; the
+    # original PID may not have seen every such duplicate: compare runs of equal commands once.
+    replayed, recorded = dedupe(replayed), dedupe(recorded)
+    # Align the replayed commands with the recorded ones in order.  A lost *state* (the PID queue
+    # overflowing) would change the integral and no later command would match again; a command lost
+    # on its way to the recorder only leaves a gap.  Every replayed command must match.
+    scale = float(np.max(np.abs(recorded)))
+    tol = 1e-9 * scale
+    j, skipped, worst = 0, [], 0.0
+    for i, v in enumerate(replayed):
+        start = j
+        while j < len(recorded) and abs(recorded[j] - v) > tol:
+            j += 1
+        assert j < len(recorded), (f"replayed command {i} ({v!r} N*m) matches no recorded command after #{start} "
+                              f"(recorded {recorded[start]!r}); pid log: {procs.log('pid')[-400:]}")
+        skipped += list(range(start, j))
+        worst = max(worst, abs(recorded[j] - v))
+        j += 1
+    n_expected = len(dedupe(np.array([deserialize_message(m.data, Float64).data
+                                      for m in ref.messages([cmd_topic]) if m.log_time_ns <= until])))
+    assert len(replayed) >= n_expected - 10 and len(skipped) <= 10, (len(replayed), n_expected, skipped)
+    assert worst <= tol
