@@ -37,6 +37,7 @@ DESCRIPTIONS = {
 }
 NODE_PARAMETERS = {
     "state_timeout_s": (0.5, "wall-clock silence on joint_states after which the integrator is frozen [s]"),
+    "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling)"),
 }
 
 
@@ -93,6 +94,9 @@ def build_node():
                 self.declare_parameter(name, value, ParameterDescriptor(description=text, dynamic_typing=True))
             gains = PIDGains.from_mapping({n: _gain_value(self.get_parameter(n).value) for n in PIDGains.names()})
             self.state_timeout_s = self._check_timeout(self.get_parameter("state_timeout_s").value)
+            from drillstring_sim.plant_node import check_priority
+
+            self.realtime_priority = check_priority(self.get_parameter("realtime_priority").value)
             self.pid = PID(gains)
             self._SetParametersResult = SetParametersResult
             self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -127,6 +131,8 @@ def build_node():
                 for p in parameters:
                     if p.name == "state_timeout_s":
                         self._check_timeout(p.value)
+                    if p.name == "realtime_priority":
+                        raise ParameterError("parameter realtime_priority: set at start only")
                 gains = PIDGains.from_mapping(changes, base=self.pid.gains) if changes else self.pid.gains
             except ParameterError as exc:
                 self.get_logger().warning(f"rejected parameter change: {exc}")
@@ -223,11 +229,13 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as exc:
             rclpy.logging.get_logger(f"{ifc.NAMESPACE[1:]}.{ifc.PID_NODE}").error(str(exc))
             return 2
-        from drillstring_sim.plant_node import make_executor
+        from drillstring_sim.plant_node import _stop_on_signals, make_executor, set_priority
 
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok():
+        set_priority(node.realtime_priority, node.get_logger())
+        stop = _stop_on_signals()
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

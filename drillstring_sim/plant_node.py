@@ -24,6 +24,9 @@ Run ``plant_node --help`` for the parameters.
 
 from __future__ import annotations
 
+import bisect
+import gc
+import itertools
 import math
 import sys
 import time
@@ -68,17 +71,24 @@ SETTING_DESCRIPTIONS = {
 NODE_PARAMETERS = {
     "quantities_rate_hz": (100.0, "rate of the per-quantity Float64 topics and bit/stuck [Hz] "
                                   "(at most rate_hz; joint_states always runs at rate_hz)"),
-    "clock_rate_hz": (1000.0, "rate of /clock [Hz] (at most rate_hz)"),
+    "clock_rate_hz": (100.0, "rate of /clock [Hz] (at most rate_hz; every /clock costs each sim-time "
+                             "node a callback)"),
     "expect_controller": (True, "lockstep: wait for a command after each state (false: run open loop "
                                 "as fast as possible)"),
     "step_periods": (1, "number of control periods the ~/step service advances"),
     "start_paused": (False, "start paused (use the ~/resume or ~/step services)"),
+    "pause_at_s": (0.0, "pause when the simulated time reaches this [s] (0: never)"),
+    "executor": ("events", "rclpy executor of the loop: events (faster) | single_threaded"),
+    "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; needs "
+                             "CAP_SYS_NICE)"),
 }
+EXECUTORS = ("events", "single_threaded")
+START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode")  # clock_mode: sets the QoS
 SYNC_REPUBLISH_S = 0.1  # lockstep handshake: re-publish the waiting state this often [s]
 SYNC_GRACE_S = 0.2  # lockstep handshake: drain answers to duplicates this long [s]
-STREAM_DEPTH = 1000  # history of the per-period topics (1 s at 1 kHz)
+STREAM_DEPTH = 10000  # realtime: history of the per-period topics (10 s at 1 kHz)
 JITTER_BIN_S = 10e-6
-JITTER_BINS = 10000  # 10 µs bins up to 100 ms
+JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
 
 
 def _help() -> str:
@@ -139,13 +149,8 @@ class _Histogram:
     def quantile(self, q: float) -> float:
         if not self.n:
             return 0.0
-        target = q * self.n
-        acc = 0
-        for i, c in enumerate(self.counts):
-            acc += c
-            if acc >= target:
-                return (i + 1) * JITTER_BIN_S if i < JITTER_BINS else self.max
-        return self.max
+        i = bisect.bisect_left(list(itertools.accumulate(self.counts)), q * self.n)
+        return min((i + 1) * JITTER_BIN_S, self.max) if i < JITTER_BINS else self.max
 
 
 def _finite(x) -> bool:
@@ -174,6 +179,9 @@ def build_node():
     # full-rate streams keep a deep history: a recorder may lag by this many samples and lose none.
     deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+    # lockstep: keep-all, so a subscriber that cannot keep up slows the loop down instead of losing states
+    keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 
     class PlantNode(Node):
         def __init__(self) -> None:
@@ -218,11 +226,12 @@ def build_node():
             self.cmd_seq_at_pub = 0
             self._rebase = True
 
-            self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, deep)
-            self.pub_quantities = {name: self.create_publisher(Float64, topic, deep)
+            streams = keep_all if self.settings.clock_mode == "lockstep" else deep
+            self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
+            self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
                                    for name, topic in ifc.QUANTITY_TOPICS.items()}
-            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, deep)
-            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, deep)
+            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
+            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
             self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, reliable)
             self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
                                      reliable)
@@ -281,12 +290,22 @@ def build_node():
                 v = values[name]
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                     raise ParameterError(f"parameter {name}={v!r}: expected a number > 0 Hz")
+            v = values["pause_at_s"]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+                raise ParameterError(f"parameter pause_at_s={v!r}: expected a number >= 0 s (0: never)")
+            self.pause_at_s = float(v)
             for name in ("expect_controller", "start_paused"):
                 if not isinstance(values[name], bool):
                     raise ParameterError(f"parameter {name}={values[name]!r}: expected true or false")
             n = values["step_periods"]
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise ParameterError(f"parameter step_periods={n!r}: expected an integer >= 1")
+            if values["executor"] not in EXECUTORS:
+                raise ParameterError(f"parameter executor={values['executor']!r}: expected one of "
+                                     f"{', '.join(EXECUTORS)}")
+            check_priority(values["realtime_priority"])
+            self.executor_name = values["executor"]
+            self.realtime_priority = values["realtime_priority"]
             self.expect_controller = values["expect_controller"]
             self.step_periods = n
             self.quantities_rate_hz = float(values["quantities_rate_hz"])
@@ -300,6 +319,9 @@ def build_node():
         def _on_set_parameters(self, parameters):
             changes = {p.name: p.value for p in parameters}
             try:
+                for name in START_ONLY:
+                    if name in changes:
+                        raise ParameterError(f"parameter {name}: set at start only")
                 model = {k: v for k, v in changes.items() if k in PlantParameters.names()}
                 sets = {k: v for k, v in changes.items() if k in PlantSettings.names()}
                 params = PlantParameters.from_mapping(model, base=self.params) if model else self.params
@@ -431,12 +453,13 @@ def build_node():
             m.position = [y.theta_r, y.theta_b]
             m.velocity = [y.omega_r, y.omega_b]
             m.effort = [y.T_m, y.T_fb]
-            if self.publications % self.clock_every == 0:
-                _stamp(self.msg_clock.clock, self.t)
-                self.pub_clock.publish(self.msg_clock)
+            # joint_states first: the controller's answer is on its way while the rest goes out
             self.pub_wall = time.monotonic()
             self.publications += 1
             self.pub_joints.publish(m)
+            if (self.publications - 1) % self.clock_every == 0:
+                _stamp(self.msg_clock.clock, self.t)
+                self.pub_clock.publish(self.msg_clock)
             if (self.publications - 1) % self.q_every == 0:
                 f = self.msg_float
                 for name, pub in self.pub_quantities.items():
@@ -464,9 +487,13 @@ def build_node():
                 self.get_logger().error(self.fault)
                 self.publish_diagnostics()
                 return
+            t_old = self.t
             self.state, self.u, self.t = new, u, t_new
             self.steps_total += 1
             self.publish_state()
+            if self.pause_at_s and t_old < self.pause_at_s - 1e-9 <= t_new:
+                self.paused, self.pending_steps = True, 0
+                self.get_logger().info(f"paused at t={t_new:.6f} s (pause_at_s={self.pause_at_s:g})")
 
         def publish_diagnostics(self) -> None:
             DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
@@ -537,7 +564,7 @@ def build_node():
             self.pub_diag.publish(arr)
 
         # -- main loop ------------------------------------------------------------
-        def run(self, executor) -> None:
+        def run(self, executor, stop=None) -> None:
             spin = executor.spin_once
             monotonic = time.monotonic
             self._rebase = True
@@ -547,12 +574,15 @@ def build_node():
             next_diag = monotonic() + 1.0
             sched_t0 = sched_k = 0
             warned_at = None
-            while self.context.ok():
+            stopped = stop.is_set if stop is not None else (lambda: False)
+            while self.context.ok() and not stopped():
                 now = monotonic()
-                if now >= next_diag:
+                idle = self.fault is not None or (self.paused and self.pending_steps == 0)
+                if now >= next_diag and (idle or not (self.settings.clock_mode == "realtime" or self.controller_lost)):
+                    # paced mode: diagnostics go out right after a step (the most slack before a deadline)
                     self.publish_diagnostics()
                     next_diag = now + 1.0
-                if self.fault is not None or (self.paused and self.pending_steps == 0):
+                if idle:
                     spin(timeout_sec=min(0.05, max(0.0, next_diag - now)))
                     self._rebase = True
                     self.waiting_since = None
@@ -626,6 +656,11 @@ def build_node():
                 if self.pending_steps:
                     self.pending_steps -= 1
                 self.step(monotonic())
+                if paced:
+                    now = monotonic()
+                    if now >= next_diag:
+                        self.publish_diagnostics()
+                        next_diag = now + 1.0
                 # in lockstep, a command that arrived before this publication answers an older state
                 self.cmd_seq_at_pub = self.cmd_seq
 
@@ -664,9 +699,12 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as exc:
             rclpy.logging.get_logger(f"{ifc.NAMESPACE[1:]}.{ifc.PLANT_NODE}").error(str(exc))
             return 2
-        executor = make_executor()
+        executor = make_executor(kind=node.executor_name)
         executor.add_node(node)
-        node.run(executor)
+        set_priority(node.realtime_priority, node.get_logger())
+        gc.collect()
+        gc.freeze()  # start-up objects leave the collector's generations: shorter pauses in the loop
+        node.run(executor, _stop_on_signals())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -679,16 +717,56 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def make_executor():
-    """The events executor when this rclpy has it (faster spin_once), else the single-threaded one."""
+def _stop_on_signals():
+    """SIGINT/SIGTERM set an event the loop polls (no KeyboardInterrupt inside an executor callback)."""
+    import signal
+    import threading
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def check_priority(value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 99:
+        raise ParameterError(f"parameter realtime_priority={value!r}: expected an integer 0-99 (0: off)")
+    return value
+
+
+def set_priority(priority: int, logger) -> None:
+    """SCHED_FIFO at ``priority`` (if > 0); a refusal is logged, not fatal."""
+    if not priority:
+        return
+    import os
+
     try:
-        from rclpy.experimental import EventsExecutor
+        # every thread of the process (the middleware's receive threads wake the loop)
+        for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            except ProcessLookupError:
+                pass
+        logger.info(f"running with SCHED_FIFO priority {priority}")
+    except (OSError, AttributeError) as exc:
+        logger.warning(f"realtime_priority={priority}: SCHED_FIFO refused ({exc}); normal scheduling")
 
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
 
-        return SingleThreadedExecutor()
+def make_executor(context=None, kind: str = "events"):
+    """The events executor when this rclpy has it (faster spin_once), else the single-threaded one.
+
+    Only ``spin_once`` is used: this rclpy's ``EventsExecutor.spin()`` stalls after one callback.
+    """
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor(context=context)
+        except ImportError:  # pragma: no cover - older rclpy
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=context)
 
 
 if __name__ == "__main__":

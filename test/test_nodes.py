@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import subprocess
@@ -17,6 +18,12 @@ from drillstring_sim.offline import simulate_case
 from rosutil import REPO, Processes, executable, ros_env, wait_for
 
 FIG12 = str(REPO / "config" / "fig12.yaml")
+_ids = itertools.count()
+
+
+def node_env() -> dict[str, str]:
+    """ros_env with a domain id in 101..199: apart from the 1..100 other suites draw from in parallel."""
+    return ros_env(domain_id=101 + (os.getpid() * 7 + next(_ids) * 13) % 99)
 
 
 class Listener:
@@ -27,7 +34,7 @@ class Listener:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
         from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
 
@@ -35,7 +42,8 @@ class Listener:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
         self.node = Node("test_listener", context=self.context)
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # keep-all: a listener that falls behind slows the lockstep plant down but loses nothing
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
         self.states: list[tuple] = []
         self.diagnostics: list[dict] = []
         self.sent: list[tuple[float, float]] = []
@@ -122,7 +130,7 @@ def pid_argv(*params: str) -> list[str]:
 
 
 def run_closed_loop(tmp_path, duration: float, timeout: float, rate: str = "100.0"):
-    env = ros_env()
+    env = node_env()
     listener = Listener(env)
     try:
         with Processes(env, tmp_path) as procs:
@@ -183,7 +191,7 @@ def test_test_local_controller_drives_the_plant(tmp_path):
         t = round(row[0], 6)
         return bad.get(t, gain * (setpoint - row[2]))
 
-    env = ros_env()
+    env = node_env()
     listener = Listener(env, controller=control)
     try:
         with Processes(env, tmp_path) as procs:
@@ -210,7 +218,7 @@ def test_test_local_controller_drives_the_plant(tmp_path):
 
 
 def test_realtime_mode_paces_and_reports_diagnostics(tmp_path):
-    env = ros_env()
+    env = node_env()
     listener = Listener(env)
     try:
         with Processes(env, tmp_path) as procs:
@@ -242,7 +250,7 @@ def test_realtime_mode_paces_and_reports_diagnostics(tmp_path):
     (["pid_node", "--ros-args", "-p", "anti_windup:=sometimes"], "anti_windup='sometimes'"),
 ])
 def test_bad_parameter_at_start_exits_2_with_one_line(argv, needle):
-    proc = subprocess.run([executable(argv[0]), *argv[1:]], env=ros_env(), capture_output=True, text=True,
+    proc = subprocess.run([executable(argv[0]), *argv[1:]], env=node_env(), capture_output=True, text=True,
                           timeout=30)
     assert proc.returncode == 2
     lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
@@ -270,7 +278,7 @@ def _get_param(listener, node: str, name: str):
 
 
 def test_parameters_are_validated_at_run_time(tmp_path):
-    env = ros_env()
+    env = node_env()
     listener = Listener(env)
     plant, pid = "/drillstring/plant", "/drillstring/pid"
     try:
@@ -298,7 +306,7 @@ def test_parameters_are_validated_at_run_time(tmp_path):
 def test_pause_step_resume_reset_services(tmp_path):
     from std_srvs.srv import Trigger
 
-    env = ros_env()
+    env = node_env()
     listener = Listener(env)
     plant = "/drillstring/plant"
     try:

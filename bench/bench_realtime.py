@@ -1,0 +1,226 @@
+#!/usr/bin/env python3
+"""Soft real time and lockstep speed of plant_node + pid_node (two processes), side by side.
+
+Realtime (fig12, rate_hz 1000, ``--seconds`` of wall time each, default 60):
+step-time jitter p50/p99/max (lateness of each step start against its
+deadline), late-step fraction (a step that starts more than one period late),
+closed-loop latency (plant publishes state k -> the PID's command for it
+arrives, p50/p99; a command that arrives in time is applied at the next
+step, one period after the stamp) and CPU per node, for the events executor
+and the single-threaded executor, and with SCHED_FIFO (``realtime_priority``)
+when the machine allows it.
+
+Lockstep: real-time factor of the closed loop at 1 kHz and 100 Hz (simulated
+seconds / wall seconds between the handshake and the pause at the end, from
+the plant's own log stamps), per executor.
+
+    .venv/bin/python bench/bench_realtime.py [--seconds 60] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+FIG12 = str(REPO / "config" / "fig12.yaml")
+TARGETS = {"p99 jitter": "< 0.5 ms", "late steps": "< 0.1 %", "lockstep 1 kHz": ">= 3", "lockstep 100 Hz": ">= 20"}
+_domain = iter(range(200, 233))  # apart from the test suites' ids
+
+
+def env_for_run() -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(next(_domain))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class Diagnostics:
+    """Keeps the plant's latest /diagnostics values (a passive listener: no joint_states)."""
+
+    def __init__(self, env):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = Node("bench_diagnostics", context=self.context)
+        self.last: dict[str, str] = {}
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 10)
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.ex = SingleThreadedExecutor(context=self.context)
+        self.ex.add_node(self.node)
+        self.stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self.stop and self.context.ok():
+            self.ex.spin_once(timeout_sec=0.1)
+
+    def _on(self, m):
+        for s in m.status:
+            if s.name == "/drillstring/plant":
+                self.last = {kv.key: kv.value for kv in s.values}
+
+    def close(self):
+        self.stop = True
+        self.thread.join(5)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def start(argv, env, log):
+    return subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def stop(proc):
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if proc.poll() is not None:
+            return
+        proc.send_signal(sig)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def realtime(seconds: float, executor: str, priority: int, extra: tuple[str, ...] = ()) -> dict:
+    env = env_for_run()
+    diag = Diagnostics(env)
+    with tempfile.TemporaryDirectory() as tmp:
+        plant_log, pid_log = open(Path(tmp) / "plant.log", "w+"), open(Path(tmp) / "pid.log", "w+")
+        plant = start([str(BIN / "plant_node"), "--ros-args", "--params-file", FIG12, "-p", "clock_mode:=realtime",
+                       "-p", "rate_hz:=1000.0", "-p", f"executor:={executor}", "-p",
+                       f"realtime_priority:={priority}", *[a for p in extra for a in ("-p", p)]], env, plant_log)
+        pid = start([str(BIN / "pid_node"), "--ros-args", "--params-file", FIG12, "-p",
+                     f"realtime_priority:={priority}"], env, pid_log)
+        try:
+            deadline = time.monotonic() + 30
+            while int(diag.last.get("commands_on_time", "0")) == 0:
+                if time.monotonic() > deadline or plant.poll() is not None:
+                    raise RuntimeError("plant and PID did not connect: " + Path(plant_log.name).read_text()[-400:])
+                time.sleep(0.1)
+            c0 = (cpu_seconds(plant.pid), cpu_seconds(pid.pid))
+            w0 = time.monotonic()
+            time.sleep(seconds)
+            c1 = (cpu_seconds(plant.pid), cpu_seconds(pid.pid))
+            w1 = time.monotonic()
+            time.sleep(1.2)  # one more diagnostics message (cumulative statistics)
+            d = dict(diag.last)
+        finally:
+            stop(pid)
+            stop(plant)
+            diag.close()
+    wall = w1 - w0
+    steps = int(d["steps"])
+    on_time, stale = int(d["commands_on_time"]), int(d["commands_stale"])
+    return {
+        "jitter_p50_ms": float(d["step_jitter_p50_ms"]), "jitter_p99_ms": float(d["step_jitter_p99_ms"]),
+        "jitter_max_ms": float(d["step_jitter_max_ms"]), "late_pct": 100.0 * int(d["late_steps"]) / max(1, steps),
+        "rtt_p50_ms": float(d["command_round_trip_p50_ms"]), "rtt_p99_ms": float(d["command_round_trip_p99_ms"]),
+        "on_time_pct": 100.0 * on_time / max(1, on_time + stale), "steps": steps,
+        "cpu_plant_pct": 100.0 * (c1[0] - c0[0]) / wall, "cpu_pid_pct": 100.0 * (c1[1] - c0[1]) / wall,
+    }
+
+
+_STAMP = re.compile(r"\[(\d+\.\d+)\] \[drillstring\.plant\]: (.*)")
+
+
+def lockstep(rate_hz: float, sim_s: float, executor: str, extra: tuple[str, ...] = (), priority: int = 0) -> float:
+    env = env_for_run()
+    with tempfile.TemporaryDirectory() as tmp:
+        log_path = Path(tmp) / "plant.log"
+        plant_log = open(log_path, "w+")
+        plant = start([str(BIN / "plant_node"), "--ros-args", "--params-file", FIG12, "-p", "clock_mode:=lockstep",
+                       "-p", f"rate_hz:={rate_hz}", "-p", f"pause_at_s:={sim_s}", "-p", f"executor:={executor}",
+                       "-p", f"realtime_priority:={priority}", *[a for p in extra for a in ("-p", p)]],
+                      env, plant_log)
+        pid = start([str(BIN / "pid_node"), "--ros-args", "--params-file", FIG12, "-p",
+                     f"realtime_priority:={priority}"], env, subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 60 + 10 * sim_s
+            while "paused at t=" not in log_path.read_text():
+                if time.monotonic() > deadline or plant.poll() is not None:
+                    raise RuntimeError("lockstep run did not finish: " + log_path.read_text()[-400:])
+                time.sleep(0.1)
+        finally:
+            stop(pid)
+            stop(plant)
+        t_start = t_end = None
+        for line in log_path.read_text().splitlines():
+            m = _STAMP.search(line)
+            if not m:
+                continue
+            if "stepping from t=0" in m.group(2):
+                t_start = float(m.group(1))
+            elif "paused at t=" in m.group(2):
+                t_end = float(m.group(1))
+    return sim_s / (t_end - t_start)
+
+
+def priority_allowed() -> bool:
+    try:
+        pid = os.fork()
+    except OSError:
+        return False
+    if pid == 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            os._exit(0)
+        except OSError:
+            os._exit(1)
+    return os.waitpid(pid, 0)[1] == 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="wall seconds per realtime run (default 60)")
+    ap.add_argument("--quick", action="store_true", help="10 s realtime runs, shorter lockstep runs")
+    args = ap.parse_args(argv)
+    seconds = 10.0 if args.quick else args.seconds
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
+    print(f"targets: {TARGETS}")
+    print("\nlockstep closed loop (plant + pid_node), real-time factor = simulated s / wall s")
+    for executor in ("events", "single_threaded"):
+        for rate, sim_s in ((1000.0, 10.0 if args.quick else 30.0), (100.0, 60.0 if args.quick else 150.0)):
+            rtf = lockstep(rate, sim_s, executor)
+            print(f"  {executor:<16} {rate:6g} Hz  {sim_s:5g} s simulated: RTF {rtf:6.2f}", flush=True)
+    print(f"\nrealtime at 1 kHz with pid_node, {seconds:g} s each")
+    header = (f"  {'variant':<28} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'late %':>7} {'rtt p50':>8} "
+              f"{'rtt p99':>8} {'on time %':>9} {'cpu plant':>9} {'cpu pid':>8}")
+    print(header)
+    variants = [("events", 0), ("single_threaded", 0)]
+    if priority_allowed():
+        variants.append(("events", 50))
+    for executor, prio in variants:
+        r = realtime(seconds, executor, prio)
+        name = f"{executor}{', SCHED_FIFO 50' if prio else ''}"
+        print(f"  {name:<28} {r['jitter_p50_ms']:7.3f} {r['jitter_p99_ms']:7.3f} {r['jitter_max_ms']:7.2f} "
+              f"{r['late_pct']:7.3f} {r['rtt_p50_ms']:8.3f} {r['rtt_p99_ms']:8.3f} {r['on_time_pct']:9.2f} "
+              f"{r['cpu_plant_pct']:8.1f}% {r['cpu_pid_pct']:7.1f}%", flush=True)
+    print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
