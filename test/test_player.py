@@ -197,3 +197,27 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
                                       for m in ref.messages([cmd_topic]) if m.log_time_ns <= until])))
     assert len(replayed) >= n_expected - 10 and len(skipped) <= 10, (len(replayed), n_expected, skipped)
     assert worst <= tol
+
+
+def test_damage_inside_the_data_stops_playback_with_one_error_line(tmp_path):
+    """The index is intact but a chunk in the middle is damaged: play what is readable, then exit 2."""
+    from mcap.reader import make_reader
+
+    src = tmp_path / "dmg"
+    with BagWriter(src, chunk_size=2048) as w:
+        w.add_topic(VEL, "std_msgs/msg/Float64", [Qos()])
+        for i in range(2000):
+            w.write(VEL, serialize_message(Float64(data=float(i))), T0 + i * 100_000)
+    f = src / "dmg_0.mcap"
+    with open(f, "rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    c = chunks[len(chunks) // 2]
+    buf = bytearray(f.read_bytes())
+    buf[c.chunk_start_offset + c.chunk_length - 40] ^= 0xFF  # inside the chunk's message data
+    f.write_bytes(bytes(buf))
+    r = subprocess.run([executable("drillstring"), "play", str(src), "--rate", "20"], capture_output=True,
+                       text=True, timeout=60, env=ros_env())
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    errors = [line for line in r.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and "dmg_0.mcap" in errors[0] and "repair" in errors[0], r.stderr
