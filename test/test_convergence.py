@@ -155,6 +155,21 @@ def test_pid_case_settle_and_breakaway_times_agree_within_0_1_percent(fig12, pid
     assert abs(breakaways(r)[0] - pid_ref.breakaways[0]) <= 1e-3 * pid_ref.breakaways[0]
 
 
+def test_the_sampling_of_the_pid_is_part_of_the_system(fig12, pid_ref):
+    """Why the reference samples the PID like the plant does: the control period moves the
+    settle time by more than the 0.1 % bar (100 Hz vs 1 kHz), far more than integration error."""
+    band, sp = 0.3, fig12.pid.setpoint_rad_s
+    at_100hz = run_fig12(fig12, 0.01)
+    at_1khz = simulate(fig12.plant, DURATION_PID, drive_mode="torque", controller=PID(fig12.pid),
+                       dt=0.001, max_step=0.01)
+    t_ref = metrics.settling_time(pid_ref.t, pid_ref.omega_b, sp, band)
+    sampling_effect = abs(metrics.settling_time(at_1khz.t, at_1khz.omega_b, sp, band)
+                          - metrics.settling_time(at_100hz.t, at_100hz.omega_b, sp, band))
+    integration_error = np.max(np.abs(at_100hz.omega_b - pid_ref.omega_b))
+    assert sampling_effect > 1e-3 * t_ref
+    assert integration_error < 1e-6  # rad/s: the 100 Hz run is the reference's sampled system
+
+
 # -- (c) a naive fixed step is measurably worse --------------------------------
 
 def euler_karnopp(p: PlantParameters, duration_s: float, omega_r: float, dt: float):
