@@ -15,8 +15,10 @@ Two cases:
   controller: the reference evaluates eq. 21 at the same instants and holds
   the torque over each period, so any difference is integration error of the
   plant only.  (A continuous-time PID would be a different closed loop whose
-  ZOH delay of dt/2 is not an integration error.)  The control period is part
-  of the system, so convergence is shown in the RK4 sub-step ``max_step``.
+  ZOH delay of dt/2 is not an integration error: sampling at 1 kHz instead of
+  100 Hz moves the bit's settle time from 88.80 s to 88.68 s, 0.13 %, more
+  than the 0.1 % bar.)  The control period is part of the system, so
+  convergence is shown in the RK4 sub-step ``max_step``.
 
 And a naive fixed-step integration (explicit Euler of eq. 3 with the
 ``D_v`` band, no event location) at the same step, which must be measurably
