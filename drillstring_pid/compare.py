@@ -282,19 +282,17 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
     t0 = time.monotonic()
     harness.clear()
     try:
-        ctrl = subprocess.Popen(argv, env=env, stdout=logs["controller"], stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
-        procs.append(ctrl)
-        # the plant starts paused and runs once the harness sees it: a lockstep run is over in
-        # moments, before discovery would have matched a late subscriber
-        plant = subprocess.Popen([_executable("plant_node"), "--ros-args", "--params-file", str(params),
-                                  "-p", "start_paused:=true"],
+        # plant first: in lockstep it re-publishes state 0 until a controller answers, so the
+        # harness is matched (has state 0) before the controller starts and the run flies
+        plant = subprocess.Popen([_executable("plant_node"), "--ros-args", "--params-file", str(params)],
                                  env=env, stdout=logs["plant"], stderr=subprocess.STDOUT,
                                  stdin=subprocess.DEVNULL, start_new_session=True)
         procs.append(plant)
-        seen = _wait(lambda: harness.node.count_publishers(ifc.JOINT_STATES) >= 1, timeout_s, procs)
-        done = seen and harness.call("resume", timeout=timeout_s) and \
-            _wait(lambda: harness.latest_t() >= duration - 1e-9, timeout_s, procs)
+        seen = _wait(lambda: harness.latest_t() >= 0.0, timeout_s, procs)
+        ctrl = subprocess.Popen(argv, env=env, stdout=logs["controller"], stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        procs.append(ctrl)
+        done = seen and _wait(lambda: harness.latest_t() >= duration - 1e-9, timeout_s, procs)
         if not done:
             last = harness.latest_t()
             why = "exited" if ctrl.poll() is not None else "stalled"
@@ -313,8 +311,6 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         bad = [c for c in commands if not math.isfinite(c)]
         if bad:
             out.violations.append(f"{len(bad)} non-finite command(s), e.g. {bad[0]!r}")
-        if done and len(commands) < n_states - 1:
-            out.violations.append(f"answered {len(commands)} commands to {n_states} states")
         if done and reset_check_s > 0 and ctrl.poll() is None:
             harness.clear()
             if harness.call("reset") and harness.call("resume"):
@@ -349,6 +345,7 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         plant_log = logs["plant"].read().decode(errors="replace")
         for f in logs.values():
             f.close()
+    # the plant's log is the authority on lockstep answers (the harness may miss early commands)
     if "controller lost" in plant_log:
         line = next(ln for ln in plant_log.splitlines() if "controller lost" in ln)
         at = line.split("state at t=")[1].split(" s")[0] if "state at t=" in line else "?"
