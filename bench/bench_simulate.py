@@ -148,32 +148,37 @@ def accuracy(case, t, omega_r, omega_b, stuck, ref) -> dict[str, float]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--repeats", type=int, default=3, help="CLI runs (the median is reported)")
+    ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds of all timings (best and median reported)")
     args = ap.parse_args(argv)
     case = load_case(CASE)
     print(f"bench_simulate: case {CASE}, {DURATION:g} s simulated, load {os.getloadavg()[0]:.2f} "
           f"(1-min average, {os.cpu_count()} cores)")
 
-    # (a) the CLI, start-up included
-    cli = time_cli(args.repeats)
-    t_cli = statistics.median(cli)
-    print(f"cli wall time [s]: {t_cli:.3f} (runs: {', '.join(f'{x:.3f}' for x in cli)})")
-    # in-process, for reference
-    t0 = time.perf_counter()
-    ours = simulate(case.plant, DURATION, drive_mode="torque", controller=PID(case.pid),
-                    dt=case.settings.period_s, max_step=case.settings.max_step_s)
-    t_core = time.perf_counter() - t0
-    print(f"core simulate() [s]: {t_core:.3f}")
-
-    # (b) plain explicit Euler, same case and horizon
-    t0 = time.perf_counter()
-    t_e, wr_e, wb_e, st_e = euler_fig12(case, DURATION)
-    t_euler = time.perf_counter() - t0
-    print(f"explicit Euler dt={EULER_DT:g} s, plain [s]: {t_euler:.3f}")
-    t0 = time.perf_counter()
-    euler_fig12_inlined(case, DURATION)
-    t_inlined = time.perf_counter() - t0
-    print(f"explicit Euler dt={EULER_DT:g} s, hand-inlined [s]: {t_inlined:.3f}")
+    # Rounds interleave the contenders so background load hits them alike; the best
+    # round of each is its cost (timeit's convention), the median is shown too.
+    times: dict[str, list[float]] = {"cli": [], "core": [], "euler": [], "inlined": []}
+    for _ in range(args.repeats):
+        # (a) the CLI, start-up included
+        times["cli"] += time_cli(1)
+        # the core in-process, for reference
+        t0 = time.perf_counter()
+        ours = simulate(case.plant, DURATION, drive_mode="torque", controller=PID(case.pid),
+                        dt=case.settings.period_s, max_step=case.settings.max_step_s)
+        times["core"].append(time.perf_counter() - t0)
+        # (b) plain explicit Euler, same case and horizon
+        t0 = time.perf_counter()
+        t_e, wr_e, wb_e, st_e = euler_fig12(case, DURATION)
+        times["euler"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        euler_fig12_inlined(case, DURATION)
+        times["inlined"].append(time.perf_counter() - t0)
+    labels = {"cli": "drillstring simulate (CLI, subprocess)", "core": "core simulate() in-process",
+              "euler": f"explicit Euler dt={EULER_DT:g} s, plain", "inlined": f"explicit Euler dt={EULER_DT:g} s, hand-inlined"}
+    for key, label in labels.items():
+        runs = times[key]
+        print(f"{label} [s]: best {min(runs):.3f}, median {statistics.median(runs):.3f} "
+              f"(runs: {', '.join(f'{x:.3f}' for x in runs)})")
+    t_cli, t_core, t_euler, t_inlined = (min(times[k]) for k in ("cli", "core", "euler", "inlined"))
 
     # (c) accuracy against solve_ivp over the transient
     t0 = time.perf_counter()
@@ -187,6 +192,9 @@ def main(argv=None) -> int:
     real_time = DURATION / t_cli
     vs_euler = t_euler / t_cli
     err_ratio = acc_euler["max |omega - ref| [rad/s]"] / max(acc_ours["max |omega - ref| [rad/s]"], 1e-300)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"ratios from the best rounds (medians: real time {DURATION / med['cli']:.0f}x, "
+          f"plain Euler/CLI {med['euler'] / med['cli']:.1f}x):")
     print(f"ratio real-time factor (CLI, start-up included): {real_time:.0f}x   (target >= 1000x)")
     print(f"ratio plain Euler time / CLI time: {vs_euler:.1f}x   (target >= 5x)")
     print(f"ratio hand-inlined Euler time / CLI time: {t_inlined / t_cli:.1f}x   (no target; information)")
