@@ -63,15 +63,15 @@ while rclpy.ok():
 """
 
 
-def settle(path: Path, quiet_s: float = 1.5, timeout: float = 60.0) -> None:
-    """Wait until the recorder's file stops growing (it flushes every 0.25 s)."""
+def settle(path: Path, quiet_s: float = 1.5, timeout: float = 60.0, slack: int = 0) -> None:
+    """Wait until the recorder's file grows by at most ``slack`` bytes in ``quiet_s`` (flush: 0.25 s)."""
     files = lambda: sum(f.stat().st_size for f in path.glob("*.mcap"))  # noqa: E731
     hist = []
 
     def quiet():
         hist.append((time.monotonic(), files()))
         old = [s for t, s in hist if t < hist[-1][0] - quiet_s]
-        return old and old[-1] == hist[-1][1]
+        return old and hist[-1][1] - old[-1] <= slack
 
     wait_for(quiet, timeout, interval=0.1, what="recorder caught up")
 
@@ -125,7 +125,8 @@ def bench_plant(seconds: float, work: Path) -> bool:
                      what=f"{seconds} s of recording")
             m = trig("/drillstring/plant/pause")
             wall = time.monotonic() - wall0
-            settle(out)
+            t_pause = float(re.search(r"t=([0-9.]+)", m).group(1))
+            settle(out, slack=20_000)  # the paused plant still sends /diagnostics at 1 Hz
             rec.send_signal(signal.SIGINT)
             rec.wait(timeout=60)
     finally:
@@ -137,9 +138,10 @@ def bench_plant(seconds: float, work: Path) -> bool:
     stamps = [deserialize_message(x.data, JointState).header.stamp for x in r.messages([interfaces.JOINT_STATES])]
     t_first = stamps[0].sec + stamps[0].nanosec * 1e-9
     t_last = stamps[-1].sec + stamps[-1].nanosec * 1e-9
-    sent = int(round((t_last - t_resume) / 1e-3)) + (1 if t_resume >= t_first else 0)
-    print(f"plant at 1 kHz, {wall:.1f} s wall, simulated {t_resume:.3f} .. {t_last:.3f} s "
-          f"(real-time factor {(t_last - t_resume) / wall:.3f})")
+    # published while recording: the states after t_resume up to t_pause (one per period)
+    sent = int(round((t_pause - t_resume) / 1e-3))
+    print(f"plant at 1 kHz, {wall:.1f} s wall, simulated {t_resume:.3f} .. {t_pause:.3f} s "
+          f"(real-time factor {(t_pause - t_resume) / wall:.3f}); recorded states {t_first:.3f} .. {t_last:.3f} s")
     ok = True
     per_step = [interfaces.JOINT_STATES, interfaces.CLOCK, interfaces.STUCK, *interfaces.QUANTITY_TOPICS.values()]
     print(f"  {'topic':<36} {'sent':>8} {'stored':>8}")
