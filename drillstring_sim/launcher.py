@@ -137,9 +137,9 @@ class Child:
 
     def last_error(self) -> str:
         for line in reversed(self.tail):
-            if "[ERROR]" in line or "error" in line.lower():
+            if "[ERROR]" in line or "[FATAL]" in line or "error:" in line.lower():
                 return line.strip()
-        return self.tail[-1].strip() if self.tail else ""
+        return ""
 
     def stop(self) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
@@ -291,6 +291,9 @@ def plan(args) -> dict:
         raise ParameterError(f"--set {unknown[0]}.*: unknown section (plant, pid or run)")
     node_only = {k: overrides.get("plant", {}).pop(k) for k in list(overrides.get("plant", {}))
                  if k in node_only_names}
+    from drillstring_sim.plant_node import validate_node_parameters
+
+    validate_node_parameters(node_only)
     case = load_case(args.case, overrides)
     clock = args.clock or case.section("plant").get("clock_mode") or "lockstep"
     controller = args.controller or case.controller

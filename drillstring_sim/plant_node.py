@@ -125,6 +125,33 @@ def _help() -> str:
     return "\n".join(lines)
 
 
+def validate_node_parameters(values: dict) -> dict:
+    """The node-only parameters (:data:`NODE_PARAMETERS`) checked and normalised; ParameterError names the bad one."""
+    unknown = sorted(set(values) - set(NODE_PARAMETERS))
+    if unknown:
+        raise ParameterError(f"unknown plant node parameter {unknown[0]!r}")
+    v = {name: values.get(name, default) for name, (default, _) in NODE_PARAMETERS.items()}
+    for name in ("quantities_rate_hz", "clock_rate_hz"):
+        x = v[name]
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+            raise ParameterError(f"parameter {name}={x!r}: expected a number > 0 Hz")
+        v[name] = float(x)
+    x = v["pause_at_s"]
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x >= 0):
+        raise ParameterError(f"parameter pause_at_s={x!r}: expected a number >= 0 s (0: never)")
+    v["pause_at_s"] = float(x)
+    for name in ("expect_controller", "start_paused"):
+        if not isinstance(v[name], bool):
+            raise ParameterError(f"parameter {name}={v[name]!r}: expected true or false")
+    n = v["step_periods"]
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError(f"parameter step_periods={n!r}: expected an integer >= 1")
+    if v["executor"] not in EXECUTORS:
+        raise ParameterError(f"parameter executor={v['executor']!r}: expected one of {', '.join(EXECUTORS)}")
+    check_priority(v["realtime_priority"])
+    return v
+
+
 def _unit(name: str) -> str:
     if name in MODEL_UNITS:
         return MODEL_UNITS[name]
@@ -286,30 +313,14 @@ def build_node():
             self._apply_node_parameters(node_values, self.settings)
 
         def _apply_node_parameters(self, values: dict, settings: PlantSettings) -> None:
-            for name in ("quantities_rate_hz", "clock_rate_hz"):
-                v = values[name]
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                    raise ParameterError(f"parameter {name}={v!r}: expected a number > 0 Hz")
-            v = values["pause_at_s"]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
-                raise ParameterError(f"parameter pause_at_s={v!r}: expected a number >= 0 s (0: never)")
-            self.pause_at_s = float(v)
-            for name in ("expect_controller", "start_paused"):
-                if not isinstance(values[name], bool):
-                    raise ParameterError(f"parameter {name}={values[name]!r}: expected true or false")
-            n = values["step_periods"]
-            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-                raise ParameterError(f"parameter step_periods={n!r}: expected an integer >= 1")
-            if values["executor"] not in EXECUTORS:
-                raise ParameterError(f"parameter executor={values['executor']!r}: expected one of "
-                                     f"{', '.join(EXECUTORS)}")
-            check_priority(values["realtime_priority"])
-            self.executor_name = values["executor"]
-            self.realtime_priority = values["realtime_priority"]
-            self.expect_controller = values["expect_controller"]
-            self.step_periods = n
-            self.quantities_rate_hz = float(values["quantities_rate_hz"])
-            self.clock_rate_hz = float(values["clock_rate_hz"])
+            v = validate_node_parameters(values)
+            self.pause_at_s = v["pause_at_s"]
+            self.executor_name = v["executor"]
+            self.realtime_priority = v["realtime_priority"]
+            self.expect_controller = v["expect_controller"]
+            self.step_periods = v["step_periods"]
+            self.quantities_rate_hz = v["quantities_rate_hz"]
+            self.clock_rate_hz = v["clock_rate_hz"]
             self._decimation(settings)
 
         def _decimation(self, settings: PlantSettings) -> None:
@@ -428,6 +439,8 @@ def build_node():
             was = self.paused
             self.paused = False
             self._rebase = True
+            if was and self.steps_total == 0:
+                self.publish_state()  # the initial state again, for subscribers that joined while paused
             self.get_logger().info(f"resumed at t={self.t:.6f} s")
             response.success = True
             response.message = f"resumed at t={self.t:.6f} s" if was else f"was running (t={self.t:.6f} s)"

@@ -1,0 +1,141 @@
+"""``drillstring run``: processes, progress, summary, child failures, bad input."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from drillstring_sim.cases import load_case
+from drillstring_sim.offline import case_metrics, simulate_case
+from rosutil import Processes, executable, ros_env, wait_for
+
+_ids = itertools.count()
+
+
+def run_env() -> dict[str, str]:
+    """A domain id in 101..199, apart from the 1..100 other suites use in parallel."""
+    return ros_env(domain_id=101 + (os.getpid() * 11 + 50 + next(_ids) * 17) % 99)
+
+
+def drillstring(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([executable("drillstring"), *args], env=run_env(), capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def metric(stdout: str, name: str) -> str:
+    m = re.search(rf"^\s+{name}\s+(\S+)$", stdout, re.M)
+    assert m, f"{name} not in summary:\n{stdout}"
+    return m.group(1)
+
+
+def children_of(pid: int) -> dict[str, int]:
+    """name of the executable -> pid, for the direct children of ``pid``."""
+    out = {}
+    for task in Path("/proc").iterdir():
+        if not task.name.isdigit():
+            continue
+        try:
+            stat = (task / "stat").read_text()
+            cmd = (task / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and len(cmd) > 1:
+            out[Path(cmd[1].decode()).name] = int(task.name)
+    return out
+
+
+def test_run_fig12_lockstep_summary_matches_offline():
+    proc = drillstring("run", "fig12", "--duration", "40")
+    assert proc.returncode == 0, proc.stderr
+    assert re.search(r"heard 4001 states .* \(0 missing\)", proc.stdout), proc.stdout
+    ref = case_metrics(load_case("fig12"), simulate_case(load_case("fig12"), 40.0))
+    assert float(metric(proc.stdout, "first_breakaway_s")) == pytest.approx(ref["first_breakaway_s"], abs=1e-3)
+    assert float(metric(proc.stdout, "stick_time_fraction")) == pytest.approx(ref["stick_time_fraction"], abs=1e-3)
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["run", "nosuchcase"], "unknown case 'nosuchcase'"),
+    (["run", "fig12", "--duration", "-3"], "--duration -3.0"),
+    (["run", "fig12", "--set", "mu_sb=abc"], "mu_sb='abc'"),
+    (["run", "fig12", "--set", "bogus=1"], "'bogus'"),
+    (["run", "fig12", "--set", "plant.expect_controller=maybe"], "expect_controller='maybe'"),
+    (["run", "fig12", "--record", "/"], "already exists"),
+    (["run", "fig12", "--rerun", "out.txt"], "FILE.rrd"),
+])
+def test_bad_input_is_one_line_exit_2(args, needle):
+    proc = drillstring(*args, timeout=60)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], lines
+    assert lines[0].startswith("drillstring run: error:")
+
+
+def test_help_lists_options():
+    proc = drillstring("run", "--help", timeout=30)
+    assert proc.returncode == 0
+    for option in ("--clock", "--duration", "--set", "--controller", "--record", "--rerun"):
+        assert option in proc.stdout
+
+
+def test_controller_killed_is_named_and_the_plant_goes_on(tmp_path):
+    env = run_env()
+    log = open(tmp_path / "run.log", "w+")
+    proc = subprocess.Popen([executable("drillstring"), "run", "fig12", "--clock", "realtime", "--duration", "6"],
+                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        pid = wait_for(lambda: children_of(proc.pid).get("pid_node"), 30.0, what="pid_node started")
+        wait_for(lambda: re.search(r"t = +[1-9]", Path(log.name).read_text()) or time.sleep(0.1), 30.0,
+                 what="the run under way")
+        os.kill(pid, signal.SIGKILL)
+        code = proc.wait(timeout=60)
+    finally:
+        Processes.stop(proc)
+    out = Path(log.name).read_text()
+    assert code == 1, out
+    assert "pid was killed by SIGKILL" in out
+    assert "the others go on" in out
+    assert re.search(r"heard \d+ states .*t = 0 \.\. 6 s", out), out  # the plant ran to the end
+    assert "error: pid was killed by SIGKILL" in out.splitlines()[-1]
+
+
+def test_record_and_rerun_outputs(tmp_path):
+    from drillstring_sim.bag import read_metadata
+
+    bag, rrd = tmp_path / "bag", tmp_path / "run.rrd"
+    proc = drillstring("run", "fig12", "--duration", "5", "--record", str(bag), "--rerun", str(rrd))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    info = read_metadata(bag)
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in info["topics_with_message_count"]}
+    # every state from t=0 to 5 s (the lockstep handshake may re-publish t=0)
+    assert counts["/drillstring/joint_states"] >= 501
+    assert rrd.stat().st_size > 0
+
+
+def test_sigint_stops_everything_and_prints_a_summary(tmp_path):
+    env = run_env()
+    log = open(tmp_path / "run.log", "w+")
+    proc = subprocess.Popen([executable("drillstring"), "run", "fig12", "--clock", "realtime", "--duration", "100"],
+                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        wait_for(lambda: re.search(r"t = +[1-9]", Path(log.name).read_text()) or time.sleep(0.1), 30.0,
+                 what="the run under way")
+        kids = children_of(proc.pid)
+        assert {"plant_node", "pid_node"} <= set(kids)
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+    finally:
+        Processes.stop(proc)
+    out = Path(log.name).read_text()
+    assert code == 130
+    assert "summary (fig12, realtime)" in out and "interrupted; all processes stopped" in out
+    for pid in kids.values():
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
