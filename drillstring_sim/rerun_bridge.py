@@ -173,10 +173,12 @@ def _node_class():
                              reliability=ReliabilityPolicy.BEST_AVAILABLE,
                              durability=DurabilityPolicy.VOLATILE)
             self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
-            self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos)
+            self.subs = [(self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos),
+                          self._on_joint_state)]
             for quantity, (topic, kind) in STAMPLESS_TOPICS.items():
                 msg_type = Bool if kind == "bool" else Float64
-                self.create_subscription(msg_type, topic, self._make_scalar_cb(quantity), qos)
+                cb = self._make_scalar_cb(quantity)
+                self.subs.append((self.create_subscription(msg_type, topic, cb, qos), cb))
             self._warned_js = False
             self.flush_period_s = flush
             self.timer = self.create_timer(flush, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -195,6 +197,28 @@ def _node_class():
             executor = SingleThreadedExecutor()
             executor.add_node(self)
             return executor
+
+        def take_backlog(self, limit: int = 20_000) -> int:
+            """Take every message already queued, without one executor wait per message.
+
+            The executor wakes us for the first message; at 1 kHz and more the per-message
+            wait-set rebuild of rclpy's executors would dominate, so the rest is taken
+            directly (the way ``rclpy.wait_for_message`` takes its message).
+            """
+            n = 0
+            for sub, callback in self.subs:
+                with sub.handle:
+                    while n < limit:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        callback(*taken)
+                        n += 1
+            return n
+
+        def spin_once(self, executor, timeout_sec: float) -> None:
+            executor.spin_once(timeout_sec=timeout_sec)
+            self.take_backlog()
 
         def drain(self, executor, quiet_s: float = 0.2, max_s: float = 3.0):
             """After a stop request: take what was published before it (the backlog DDS holds).
@@ -215,7 +239,7 @@ def _node_class():
                 newest = self.assembler.newest_published_ns
                 if newest is not None and newest >= stop_ns:
                     break  # caught up with the stop request
-                executor.spin_once(timeout_sec=0.02)
+                self.spin_once(executor, timeout_sec=0.02)
                 if self.received != last:
                     last, quiet_since = self.received, time.monotonic()
 
@@ -297,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
             node.get_logger().info(f"saving to {os.path.abspath(args.save)}")
         executor = node.make_executor()
         while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            node.spin_once(executor, timeout_sec=0.1)
         node.drain(executor)
     except DrillstringError as exc:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
