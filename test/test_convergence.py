@@ -106,6 +106,25 @@ def test_velocity_drive_breakaway_times_converge_at_fourth_order(params, vel_ref
     assert min(period_orders) > 3.5, f"period errors {period_errors}, observed orders {period_orders}"
 
 
+def test_constant_torque_transient_stick_slip_converges_at_fourth_order(params):
+    """10 kN·m (paper §3): six stick-slip cycles that die out; every located event converges."""
+    ref = reference_open_loop(params, DURATION_VEL, "torque", 10000.0, dt=DEFAULT_DT)
+    ref_events = np.sort(np.array(ref.breakaways + ref.stick_entries))
+    assert 4 <= len(ref.stick_entries) and ref.stick_entries[-1] < DURATION_VEL / 2  # transient only
+    errors = []
+    for dt in (0.04, 0.02, 0.01):
+        r = simulate(params, DURATION_VEL, drive_mode="torque", command=10000.0, dt=dt, max_step=dt)
+        got = np.array([t for t, kind in r.events])
+        assert got.size == ref_events.size, f"dt={dt}: {got.size} events, reference {ref_events.size}"
+        errors.append(float(np.max(np.abs(got - ref_events))))
+        if dt == DEFAULT_DT:  # when the stick-slip ends, as a user reads it from the samples
+            last_ours = metrics.stick_segments(r.t, r.stuck)[-1][1]
+            last_ref = metrics.stick_segments(ref.t, ref.stuck)[-1][1]
+            assert abs(last_ours - last_ref) <= 1e-3 * last_ref
+    orders = observed_order(errors)
+    assert min(orders) > 3.5, f"event-time errors {errors}, observed orders {orders}"
+
+
 def test_pid_case_converges_at_fourth_order_in_the_substep(fig12, pid_ref):
     errors, breakaway_errors = [], []
     for max_step in (0.01, 0.005, 0.0025):
