@@ -91,9 +91,12 @@ class Outcome:
     violations: list = field(default_factory=list)
     notes: list = field(default_factory=list)
     wall_s: float = 0.0
+    checked: bool = True
 
     @property
     def conformance(self) -> str:
+        if not self.checked:
+            return "not checked (offline)"
         return "ok" if not self.violations else "; ".join(self.violations)
 
 
@@ -486,9 +489,8 @@ def main(argv: list[str]) -> int:
     if args.offline:
         for n in names:
             t0 = time.monotonic()
-            o = Outcome(n, offline_trace(case, n, duration))
+            o = Outcome(n, offline_trace(case, n, duration), checked=False)
             o.wall_s = time.monotonic() - t0
-            o.notes.append("offline (core, no ROS): conformance not checked")
             outcomes.append(o)
     else:
         outcomes = _run_ros(case, names, externals, duration, out_dir, args)
