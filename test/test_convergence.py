@@ -4,12 +4,14 @@ Reference: :mod:`ivp_reference` (DOP853, rtol = atol = 1e-11, restarted at
 every located stick entry / breakaway with the new phase), written from the
 paper's equations independently of the integrator under test.
 
-Two cases:
+Cases:
 
 * **Fig. 2-type velocity drive**: Table 1 defaults, prescribed turntable
   velocity 5 rad/s, sustained stick-slip (period ≈ 6.27 s).  Here the output
   step ``dt`` *is* the integration step (``max_step = dt``), so convergence
   is shown in ``dt``.
+* **Constant 10 kN·m torque** (paper §3): transient stick-slip that dies
+  out; every located breakaway and stick entry converges in ``dt``.
 * **Fig. 12 PID**: the paper's PID at the case's control rate (100 Hz,
   zero-order hold).  The fair comparison is against the *same* sampled
   controller: the reference evaluates eq. 21 at the same instants and holds
