@@ -6,6 +6,7 @@ import itertools
 import math
 import os
 import subprocess
+import sys
 import threading
 import time
 
@@ -334,3 +335,22 @@ def test_pause_step_resume_reset_services(tmp_path):
             assert st[1:5] == (0.0, 0.0, 0.0, 0.0)
     finally:
         listener.close()
+
+
+def test_example_external_controller_drives_the_plant(tmp_path):
+    """examples/external_controller.py (PI on the bit speed) closes the loop over the documented topics."""
+    env = node_env()
+    listener = Listener(env)
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "W_ob:=0.0"))
+            procs.start("controller", [sys.executable,
+                                       str(REPO / "examples" / "external_controller.py"),
+                                       "--ros-args", "-p", "setpoint_rad_s:=8.0"])
+            wait_for(lambda: listener.last_t() >= 100.0, 90.0, interval=0.1, what="100 s simulated")
+    finally:
+        listener.close()
+    data = listener.array()
+    # lockstep advanced only on the controller's answers; with integral action the bit reaches the setpoint
+    assert abs(data[-1, 4] - 8.0) < 0.05, data[-1]
+    assert data[-1, 5] == pytest.approx((325.0 + 38.64) * data[-1, 4], rel=0.02)  # T_m balances the damping
