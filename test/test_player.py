@@ -146,7 +146,9 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
     # replay the first 35 s of simulated time (stuck phase, breakaway at 30.26 s, spin-up)
     until = next(m.log_time_ns for m in ref.messages(["/drillstring/joint_states"])
                  if _stamp_s(deserialize_message(m.data, JointState)) >= 35.0)
-    duration_s = (until - ref.start_ns) / 1e9
+    first = next(iter(ref.messages(["/drillstring/joint_states"]))).log_time_ns
+    offset_s = max(0.0, (first - ref.start_ns) / 1e9 - 1e-3)  # skip the paused plant's diagnostics
+    duration_s = (until - ref.start_ns) / 1e9 - offset_s
     out = tmp_path / "pid_replay"
     with Processes(ros_env(), log_dir=tmp_path) as procs:
         rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", cmd_topic])
@@ -160,6 +162,7 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
         wait_for(lambda: "Subscribed to topic" in procs.log("recorder"), 60, what="recorder sees the PID")
         player = procs.start("player", [executable("player"), str(bag_dir),
                                         "--topics", "/drillstring/joint_states", "/clock",
+                                        "--start-offset", f"{offset_s:.6f}",
                                         "--playback-duration", f"{duration_s:.6f}", "--rate", "0.2",
                                         "--wait-for-subscribers", "30"])
         assert player.wait(timeout=120) == 0, procs.log("player")
