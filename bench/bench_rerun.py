@@ -42,7 +42,21 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
-def live(duration: float, rate_hz: float) -> None:
+def resume_plant(env: dict) -> None:
+    """Call the plant's ~/resume (std_srvs/Trigger) once the bridge is connected: no state is missed."""
+    import subprocess
+
+    code = ("import rclpy, sys\n"
+            "from std_srvs.srv import Trigger\n"
+            "rclpy.init(); n = rclpy.create_node('bench_resume')\n"
+            "c = n.create_client(Trigger, '/drillstring/plant/resume')\n"
+            "assert c.wait_for_service(timeout_sec=20), 'no resume service'\n"
+            "f = c.call_async(Trigger.Request()); rclpy.spin_until_future_complete(n, f, timeout_sec=20)\n"
+            "assert f.result() is not None and f.result().success, f.result()\n")
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=60)
+
+
+def live(duration: float, rate_hz: float, quantities_rate_hz: float) -> None:
     from drillstring_sim.rerun_log import read_rrd
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -50,9 +64,13 @@ def live(duration: float, rate_hz: float) -> None:
         with Processes(ros_env(), log_dir=Path(tmp)) as procs:
             bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out)])
             wait_for(lambda: "logging" in procs.log("bridge"), 30, what="bridge up")
-            plant = procs.start("plant", [executable("plant_node"), "--ros-args", "-p", "drive_mode:=velocity",
+            plant = procs.start("plant", [executable("plant_node"), "--ros-args", "-p", "start_paused:=true",
+                                          "-p", "drive_mode:=velocity",
                                           "-p", "velocity_rad_s:=5.0", "-p", f"rate_hz:={rate_hz}",
-                                          "-p", f"max_step_s:={1 / rate_hz}"])
+                                          "-p", f"max_step_s:={1 / rate_hz}",
+                                          "-p", f"quantities_rate_hz:={quantities_rate_hz}"])
+            wait_for(lambda: "matched" in procs.log("bridge"), 30, what="bridge matched the plant")
+            resume_plant(procs.env)
             c_bridge, c_plant, w0 = cpu_s(bridge.pid), cpu_s(plant.pid), time.monotonic()
             time.sleep(duration)  # measuring a fixed wall-clock window, not synchronising
             c_bridge, c_plant = cpu_s(bridge.pid) - c_bridge, cpu_s(plant.pid) - c_plant
@@ -69,13 +87,14 @@ def live(duration: float, rate_hz: float) -> None:
     published = int(m.group(1)) + 1 if m else k[-1] + 1  # states 0..N (the plant's own count)
     unique = len(np.unique(k))
     since_first = k[-1] - k[0] + 1
-    print(f"live, plant at {rate_hz:.0f} Hz for {wall:.1f} s wall ({published / rate_hz:.1f} s sim):")
+    print(f"live, plant at {rate_hz:.0f} Hz (quantities at {quantities_rate_hz:.0f} Hz) for {wall:.1f} s wall "
+          f"({published / rate_hz:.1f} s sim):")
     print(f"  states logged / published since plant start : {unique}/{published} = {unique / published:.4f}")
     print(f"  states logged / published since first received: {unique}/{since_first} = "
           f"{unique / since_first:.4f} (first at sim t = {k[0] / rate_hz:.3f} s)")
     for q in ("alpha_b", "T_eb", "stuck"):
         n = len(data[{"alpha_b": "acceleration/alpha_b", "T_eb": "torques/T_eb", "stuck": "phase/stuck"}[q]][0])
-        print(f"  {q} rows (plant's quantities_rate_hz, default 100 Hz): {n}")
+        print(f"  {q} rows: {n} (expected about {published * min(quantities_rate_hz, rate_hz) / rate_hz:.0f})")
     print(f"  CPU bridge {100 * c_bridge / wall:.1f} %  plant {100 * c_plant / wall:.1f} %  "
           f"bridge/plant = {c_bridge / max(c_plant, 1e-9):.2f}")
     late = [line for line in plant_log.splitlines() if "late" in line.lower()]
@@ -130,12 +149,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="live run length [wall s] (default 60)")
     ap.add_argument("--rate", type=float, default=1000.0, help="plant rate [Hz] (default 1000)")
+    ap.add_argument("--quantities-rate", type=float, action="append",
+                    help="plant's quantities_rate_hz; repeat for several live runs (default: 100 and 1000)")
     ap.add_argument("--rows", type=int, default=60_000, help="rows for the batching comparison")
     a = ap.parse_args()
     print(f"load before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
           f"on {os.cpu_count()} cores")
     batching(a.rows)
-    live(a.duration, a.rate)
+    for q_rate in a.quantities_rate or [100.0, 1000.0]:
+        live(a.duration, a.rate, q_rate)
     print(f"load after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     return 0
 

@@ -141,6 +141,7 @@ def open_sinks(args, recording_id: str | None = None):
 def _node_class():
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.clock import Clock, ClockType
+    from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -173,8 +174,9 @@ def _node_class():
                              reliability=ReliabilityPolicy.BEST_AVAILABLE,
                              durability=DurabilityPolicy.VOLATILE)
             self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
-            self.subs = [(self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos),
-                          self._on_joint_state)]
+            events = SubscriptionEventCallbacks(matched=self._on_matched)
+            self.subs = [(self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos,
+                                                   event_callbacks=events), self._on_joint_state)]
             for quantity, (topic, kind) in STAMPLESS_TOPICS.items():
                 msg_type = Bool if kind == "bool" else Float64
                 cb = self._make_scalar_cb(quantity)
@@ -242,6 +244,12 @@ def _node_class():
                 self.spin_once(executor, timeout_sec=0.02)
                 if self.received != last:
                     last, quiet_since = self.received, time.monotonic()
+
+        def _on_matched(self, status):
+            if status.current_count_change > 0:
+                self.get_logger().info(f"{interfaces.JOINT_STATES}: matched {status.current_count} publisher(s)")
+            elif status.current_count_change < 0:
+                self.get_logger().info(f"{interfaces.JOINT_STATES}: publisher gone ({status.current_count} left)")
 
         def _on_joint_state(self, msg, info):
             self.received += 1
