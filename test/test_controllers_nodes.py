@@ -1,0 +1,93 @@
+"""The controller nodes (softspeed_node, ztorque_node, stiff_pi_node): CLI, parameters, closed loop."""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from rosutil import Processes, executable, ros_env, wait_for
+
+EXES = ("softspeed_node", "ztorque_node", "stiff_pi_node")
+
+
+@pytest.mark.parametrize("exe", EXES)
+def test_help_lists_parameters_with_units(exe):
+    out = subprocess.run([executable(exe), "--help"], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0
+    for name in ("setpoint_rad_s", "K_p", "K_i", "u_max_nm", "anti_windup", "use_sim_time"):
+        assert name in out.stdout
+    assert "/drillstring/joint_states" in out.stdout and "/drillstring/turntable/torque_cmd" in out.stdout
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("exe,args,needle", [
+    ("softspeed_node", ["-p", "K_p:=-1.0"], "K_p=-1.0"),
+    ("ztorque_node", ["-p", "band_low_hz:=5.0"], "band_low_hz=5.0"),
+    ("stiff_pi_node", ["-p", "K_x:=1.0"], "'K_x'"),
+])
+def test_bad_parameter_is_one_line(exe, args, needle):
+    out = subprocess.run([executable(exe), "--ros-args", *args], capture_output=True, text=True, timeout=60,
+                         env=ros_env())
+    assert out.returncode == 2
+    assert needle in out.stderr and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+def tail_mean(states, seconds):
+    t_end = states[-1][0]
+    tail = [w for t, w in states if t >= t_end - seconds]
+    return sum(tail) / len(tail)
+
+
+@pytest.mark.ros
+def test_closed_loop_and_run_time_parameters(tmp_path):
+    """Lockstep loop: the bit follows the setpoint, a run-time change, a rejected bad value."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from sensor_msgs.msg import JointState
+
+    env = ros_env()
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("test_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    states = []
+    node.create_subscription(JointState, "/drillstring/joint_states",
+                             lambda m: states.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                                                      m.velocity[1])), 100)
+
+    def spin_until(cond, timeout, what):
+        def step():
+            ex.spin_once(timeout_sec=0.05)
+            return cond()
+        return wait_for(step, timeout, interval=0.0, what=what)
+
+    try:
+        with Processes(env, log_dir=tmp_path) as procs:
+            procs.start("ctrl", [executable("ztorque_node"), "--ros-args", "-p", "setpoint_rad_s:=8.0"])
+            procs.start("plant", [executable("plant_node"), "--ros-args", "-p", "clock_mode:=lockstep",
+                                  "-p", "torque_nm:=0.0"])
+            # the loop closes: the bit breaks free and approaches the 8 rad/s setpoint
+            spin_until(lambda: states and states[-1][0] > 40.0, 60, "40 s of simulated time")
+            assert abs(tail_mean(states, 10.0) - 8.0) < 0.2, procs.log("ctrl")
+            client = AsyncParameterClient(node, "/drillstring/ztorque")
+            assert client.wait_for_services(timeout_sec=20.0)
+            fut = client.set_parameters([Parameter("K_p", value=-3.0)])
+            spin_until(fut.done, 20, "rejected set_parameters")
+            res = fut.result().results[0]
+            assert not res.successful and "K_p=-3.0" in res.reason
+            fut = client.set_parameters([Parameter("setpoint_rad_s", value=10.0)])
+            spin_until(fut.done, 20, "accepted set_parameters")
+            assert fut.result().results[0].successful
+            t_change = states[-1][0]
+            spin_until(lambda: states[-1][0] > t_change + 40.0, 60, "40 s more")
+            assert abs(tail_mean(states, 10.0) - 10.0) < 0.2, procs.log("ctrl")
+            assert "rejected parameter change" in procs.log("ctrl")
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
