@@ -447,8 +447,10 @@ class BagWriter:
         with self._lock:
             if self._closed:
                 return self.metadata()
-            self._finish_file()
-            self._closed = True
+            try:
+                self._finish_file()
+            finally:
+                self._closed = True  # a failed finish (disk full) is not retried: repair salvages
             info = self.metadata()
             write_metadata(self.dir, info)
             return info

@@ -126,7 +126,7 @@ def get_message(type_name: str):
     return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
 
 
-def make_node(writer: BagWriter, args):
+def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
     """The recorder node (rclpy must be initialised)."""
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -140,9 +140,23 @@ def make_node(writer: BagWriter, args):
             self.subs = {}
             self.failed: set[str] = set()
             self.count = 0
+            self.error: Exception | None = None
             self.create_timer(args.discovery_period, self.discover)
-            self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.writer.maybe_flush)
+            self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.flush)
             self.discover()
+
+        def fail(self, exc: Exception) -> None:
+            """A write failed (disk full, I/O error): stop, keep what is written, report it."""
+            if self.error is None:
+                self.error = exc
+                if stop is not None:
+                    stop.set()
+
+        def flush(self) -> None:
+            try:
+                self.writer.maybe_flush()
+            except (OSError, BagError) as exc:
+                self.fail(exc)
 
         def wanted(self, topic: str) -> bool:
             if self.explicit:
@@ -188,7 +202,11 @@ def make_node(writer: BagWriter, args):
             clock = self.get_clock()
 
             def on_message(data):
-                write(topic, data, clock.now().nanoseconds)
+                try:
+                    write(topic, data, clock.now().nanoseconds)
+                except (OSError, BagError) as exc:
+                    self.fail(exc)
+                    return
                 self.count += 1
 
             return on_message
@@ -237,7 +255,7 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
     rclpy.init(args=[prog, *argv, *extra], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = make_node(writer, args)
+        node = make_node(writer, args, stop)
         log = node.get_logger()
         log.info(f"Recording to '{writer.dir}'" + (" (all topics)" if args.all else
                  f" (topics {', '.join(args.topics)})" if args.topics else
@@ -259,11 +277,19 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
             executor.spin_once(timeout_sec=0.02)
             if node.count != seen:
                 quiet_since, seen = time.monotonic(), node.count
+        if node.error is not None:
+            print(f"{prog}: error: writing {writer.dir} failed: {node.error}; what was written before is "
+                  f"kept (run 'drillstring bag repair {writer.dir}' if it cannot be finished)", file=sys.stderr)
+            try:
+                writer.close()
+            except (OSError, BagError):
+                pass
+            return 2
         info = writer.close()
         log.info(f"Recording stopped: {info['message_count']} messages on "
                  f"{len(info['topics_with_message_count'])} topics in '{writer.dir}'")
         return 0
-    except BagError as exc:
+    except (BagError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     finally:

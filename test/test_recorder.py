@@ -144,3 +144,29 @@ def test_existing_output_and_bad_options_are_one_line_errors(tmp_path):
     assert not (tmp_path / "x").exists() and list((tmp_path / "exists").iterdir()) == []
     h = subprocess.run([executable("recorder"), "--help"], capture_output=True, text=True, timeout=30)
     assert h.returncode == 0 and "--topics" in h.stdout and "/drillstring" in h.stdout
+
+
+def test_write_failure_stops_with_one_error_and_keeps_what_was_written(tmp_path):
+    """A full disk (here: a file-size limit, EFBIG) ends the recording with one error line, exit 2;
+    what was written before is kept and repair makes a finished bag of it."""
+    import resource
+
+    out = tmp_path / "full"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))
+
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        rec = procs.start("recorder", [executable("recorder"), "-o", str(out)], preexec_fn=limit)
+        procs.start("pub", [sys.executable, "-c", PUBLISHER, "forever", "500"])
+        assert rec.wait(timeout=90) == 2, procs.log("recorder")
+        log = procs.log("recorder")
+    assert "Traceback" not in log
+    # (the size limit also keeps Fast DDS from creating its shared-memory segment: it says so, and
+    # falls back to UDP; those lines are the middleware's)
+    errors = [line for line in log.splitlines() if line.startswith("recorder:")]
+    assert len(errors) == 1 and "File too large" in errors[0] and "repair" in errors[0], log
+    report = bag.repair(out)
+    js = [deserialize_message(m.data, JointState) for m in BagReader(out).messages(["/drillstring/joint_states"])]
+    index = [int(m.position[0]) for m in js]
+    assert report.messages > 100 and index == list(range(len(index)))
