@@ -163,3 +163,11 @@ def test_cli_bad_input_is_one_line(argv, needle, capsys, tmp_path):
     assert rc == 2
     assert needle in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_progress_bar_over_processes(tmp_path, capsys):
+    rc = cli.main(["sweep", "fig12", "--grid", "K_i=10,35,60", "--duration", "20", "--workers", "2",
+                   "--chunk-runs", "1", "--progress", "--out", str(tmp_path)])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "3/3" in err and "run" in err  # tqdm's bar reached the total
