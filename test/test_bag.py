@@ -275,6 +275,8 @@ def test_repair_truncated_at_random_offsets(tmp_path):
         d = tmp_path / f"cut{k}"
         d.mkdir()
         (d / "cut_0.mcap").write_bytes(full[:cut])
+        with pytest.raises(BagError, match="repair|not a|damaged"):  # not readable as it is
+            bag.info_text(d)
         try:
             report = bag.repair(d)
         except BagError as exc:
@@ -302,10 +304,11 @@ def test_corrupted_bytes_give_an_error_or_a_salvage(tmp_path):
         d = tmp_path / f"flip{k}"
         d.mkdir()
         (d / "flip_0.mcap").write_bytes(bytes(buf))
-        try:
-            list(BagReader(d).messages())
-        except BagError:
-            pass
+        for look in (lambda: list(BagReader(d).messages()), lambda: bag.info_text(d)):
+            try:
+                look()
+            except BagError:
+                pass
         try:
             bag.repair(d)
         except BagError:
