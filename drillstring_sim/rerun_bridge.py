@@ -157,6 +157,7 @@ def _node_class():
             self.rec = None
             self.received = 0
             self.trailing = "pair"
+
             def param(name, default, text):  # any type accepted here, validated below (one clear line)
                 return self.declare_parameter(
                     name, default, ParameterDescriptor(description=text, dynamic_typing=True)).value

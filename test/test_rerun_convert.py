@@ -123,9 +123,14 @@ def test_log_simulation_sample_for_sample(result, tmp_path):
 def test_to_rerun_cli(bag, tmp_path):
     out = tmp_path / "cli.rrd"
     drillstring = executable("drillstring")
+    p = subprocess.run([drillstring, "to-rerun", "--help"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "BAG" in p.stdout and "OUT.rrd" in p.stdout and "--force" in p.stdout
     p = subprocess.run([drillstring, "to-rerun", str(bag), str(out)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "joint_states rows" in p.stdout and out.is_file()
+    verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(out)],
+                            capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr[-500:]  # Rerun's own check of the file
     size = out.stat().st_size
     # never overwrite a recording silently; bad input: one line, status 2
     for argv, word in [([str(bag), str(out)], "--force"), ([str(tmp_path / "nobag"), str(tmp_path / "x.rrd")], "nobag"),
