@@ -489,17 +489,20 @@ def build_node():
                     self.commands_on_time += 1
                 else:
                     self.commands_stale += 1
-            new, _events = advance(self.state, u, s.period_s, self.params, s.drive_mode, s.max_step_s)
-            self.k += 1
-            t_new = self.t_base + self.k * s.period_s
-            if not _finite(new.x):
-                self.fault = (f"state became non-finite at t={t_new:.6f} s: theta_r, omega_r, theta_b, omega_b = "
-                              f"{new.x} (from {self.state.x} at t={self.t:.6f} s, input {u!r}); integration "
-                              f"stopped (call ~/reset)")
-                self.k -= 1
+            t_new = self.t_base + (self.k + 1) * s.period_s
+            try:
+                new, _events = advance(self.state, u, s.period_s, self.params, s.drive_mode, s.max_step_s)
+                bad = None if _finite(new.x) else f"theta_r, omega_r, theta_b, omega_b = {new.x}"
+            except ArithmeticError as exc:  # overflow inside the step, or an event storm
+                bad = f"{type(exc).__name__}: {exc}"
+            if bad is not None:
+                self.fault = (f"state became non-finite at t={t_new:.6f} s ({bad}); last finite state at "
+                              f"t={self.t:.6f} s: theta_r, omega_r, theta_b, omega_b = {self.state.x}, input "
+                              f"{u!r}; integration stopped (call ~/reset)")
                 self.get_logger().error(self.fault)
                 self.publish_diagnostics()
                 return
+            self.k += 1
             t_old = self.t
             self.state, self.u, self.t = new, u, t_new
             self.steps_total += 1
