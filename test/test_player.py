@@ -82,11 +82,15 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
     try:
         with Processes(env, log_dir=tmp_path) as procs:
             rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", VEL, "/clock"])
+            # a second recorder stamps with the player's /clock (bag time) instead of wall time
+            rec_sim = procs.start("recorder_sim", [executable("recorder"), "-o", str(tmp_path / "simtime"),
+                                                   "--topics", VEL, "--use-sim-time"])
             player = procs.start("player", [executable("drillstring"), "play", str(src), "--clock", "50",
                                             "--start-paused"])
             assert client.trigger("/drillstring/player/is_paused").success
-            wait_for(lambda: procs.log("recorder").count("Subscribed to topic") == 2, 60,
-                     what="recorder subscribed to the player's topics")
+            wait_for(lambda: procs.log("recorder").count("Subscribed to topic") == 2
+                     and "Subscribed to topic" in procs.log("recorder_sim"), 60,
+                     what="recorders subscribed to the player's topics")
             assert not client.set_rate(-1.0).successful  # rejected, running value stays
             t_resume = time.time_ns()
             assert client.trigger("/drillstring/player/resume").success
@@ -97,8 +101,16 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
             t_end = time.time_ns()
             rec.send_signal(signal.SIGINT)
             assert rec.wait(timeout=20) == 0, procs.log("recorder")
+            rec_sim.send_signal(signal.SIGINT)
+            assert rec_sim.wait(timeout=20) == 0, procs.log("recorder_sim")
     finally:
         client.close()
+    sim = list(BagReader(tmp_path / "simtime").messages())
+    assert len(sim) == n
+    # stamped in bag time (not wall time): with the latest 50 Hz /clock tick, which at rate 4 is up to
+    # 80 ms of bag time old, plus the delivery lag of /clock against the data (scaled by the rate)
+    assert all(T0 <= m.log_time_ns <= T0 + 4_000_000_000 for m in sim)
+    assert max(abs(m.log_time_ns - (T0 + i * 10_000_000)) for i, m in enumerate(sim)) < 500_000_000
     r = BagReader(out)
     got = list(r.messages([VEL]))
     assert [m.data for m in got] == sent  # every message, in order, byte for byte

@@ -93,6 +93,7 @@ def test_records_selected_topics_as_sent(tmp_path):
     assert stuck_qos.reliability == "best_effort"
     assert r.topics["/drillstring/bit/stuck"].message_count > 0
     assert r.topics["/drillstring/late"].message_count == 10
+    assert r.topics["/drillstring/joint_states"].type_hash == bag.type_hash("sensor_msgs/msg/JointState")
     js = [deserialize_message(m.data, JointState) for m in r.messages(["/drillstring/joint_states"])]
     assert [m.position[0] for m in js] == [float(i) for i in range(n)]
     r2 = BagReader(only)
