@@ -16,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from drillstring_sim import bag as bag_module
 from drillstring_sim.bag import BagReader, BagWriter, Qos
 from rosutil import Processes, executable, ros_env, wait_for
 
@@ -236,3 +237,29 @@ def test_damage_inside_the_data_stops_playback_with_one_error_line(tmp_path):
     assert "Traceback" not in r.stderr
     errors = [line for line in r.stderr.splitlines() if "error" in line]
     assert len(errors) == 1 and "dmg_0.mcap" in errors[0] and "repair" in errors[0], r.stderr
+
+
+def test_loop_repeats_until_interrupted(tmp_path):
+    src, out = tmp_path / "short", tmp_path / "looped"
+    sent = [serialize_message(Float64(data=float(i))) for i in range(20)]
+    with BagWriter(src) as w:
+        w.add_topic(VEL, "std_msgs/msg/Float64", [Qos()])
+        for i, d in enumerate(sent):
+            w.write(VEL, d, T0 + i * 10_000_000)
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", VEL,
+                                       "--flush-interval", "0.05"])
+        player = procs.start("player", [executable("player"), str(src), "--loop", "--wait-for-subscribers", "60"])
+        mcap_file = out / "looped_0.mcap"
+
+        def written() -> int:  # messages in the recorder's (unfinished) file, as repair would read them
+            return len(bag_module._salvage_records(mcap_file)[2]) if mcap_file.exists() else 0
+
+        wait_for(lambda: written() >= 70, 60, interval=0.1, what="3 rounds of 20 messages on disk")
+        player.send_signal(signal.SIGINT)
+        assert player.wait(timeout=20) == 0 and "Playback interrupted" in procs.log("player")
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=20) == 0
+    got = [m.data for m in BagReader(out).messages()]
+    rounds = len(got) // 20
+    assert rounds >= 3 and got[: rounds * 20] == sent * rounds
