@@ -59,7 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "clock (default: the case's clock_mode if it sets one, else lockstep)")
     ap.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the case's duration_s)")
     ap.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
-                    help="override a parameter, e.g. K_i=30, rate_hz=1000, W_ob=90000, pid.K_p=10")
+                    help="override a parameter, e.g. K_i=30, rate_hz=1000, W_ob=90000, pid.K_p=10; also the "
+                         "node parameters of plant_node/pid_node --help, e.g. realtime_priority=50 (plant), "
+                         "pid.realtime_priority=50")
     ap.add_argument("--controller", choices=("pid", "none"), default=None,
                     help="pid: start pid_node; none: open loop (or an external controller that you start; "
                          "then add --set expect_controller=true). Default: the case's controller")
@@ -294,6 +296,17 @@ def plan(args) -> dict:
     from drillstring_sim.plant_node import validate_node_parameters
 
     validate_node_parameters(node_only)
+    from drillstring_pid.pid_node import NODE_PARAMETERS as PID_NODE_PARAMETERS
+
+    pid_node_only = {k: overrides.get("pid", {}).pop(k) for k in list(overrides.get("pid", {}))
+                     if k in PID_NODE_PARAMETERS}
+    from drillstring_sim.plant_node import check_priority
+
+    if "realtime_priority" in pid_node_only:
+        check_priority(pid_node_only["realtime_priority"])
+    timeout = pid_node_only.get("state_timeout_s", 1.0)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (math.isfinite(timeout) and timeout > 0):
+        raise ParameterError(f"parameter state_timeout_s={timeout!r}: expected a number > 0 s")
     case = load_case(args.case, overrides)
     clock = args.clock or case.section("plant").get("clock_mode") or "lockstep"
     controller = args.controller or case.controller
@@ -322,7 +335,7 @@ def plan(args) -> dict:
         pid_exe = find_executable("pid_node")
         if pid_exe is None:
             raise RunError("pid_node executable not found (run `make setup`)")
-        procs.append(("pid", _node_argv(pid_exe, case.path, overrides.get("pid", {})), False))
+        procs.append(("pid", _node_argv(pid_exe, case.path, {**overrides.get("pid", {}), **pid_node_only}), False))
     return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs}
 
 
