@@ -319,6 +319,7 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
             if harness.call("reset") and harness.call("resume"):
                 target = min(reset_check_s, duration)
                 if _wait(lambda: harness.latest_t() >= target - 1e-9, timeout_s, procs):
+                    harness.call("pause")
                     again = harness.trace()
                     first = trace.head(target)
                     n = min(len(first.t), len(again.t))
@@ -341,7 +342,8 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         if ctrl.poll() is not None and ctrl.returncode not in (0, -signal.SIGINT):
             out.violations.append(f"controller exited with status {ctrl.returncode}")
     finally:
-        for p in reversed(procs):
+        # the plant goes first: a plant outliving its controller would report it lost
+        for p in procs:
             _stop(p)
         for f in logs.values():
             f.seek(0)
