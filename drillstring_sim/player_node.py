@@ -18,6 +18,7 @@ Run-time control, as rosbag2's player services (node ``/drillstring/player``)::
     ros2 service call /drillstring/player/resume std_srvs/srv/Trigger
     ros2 service call /drillstring/player/toggle_paused std_srvs/srv/Trigger
     ros2 service call /drillstring/player/is_paused std_srvs/srv/Trigger   # success = paused
+    ros2 service call /drillstring/player/play_next std_srvs/srv/Trigger   # one message, while paused
     ros2 param set /drillstring/player rate 2.0                            # change the rate
 """
 
@@ -41,7 +42,8 @@ def build_parser(prog: str = "player") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=prog, description="Replay a rosbag2 MCAP bag (directory or .mcap file) onto its topics "
         "with the recorded timing and QoS.",
-        epilog="Pause/resume: services ~/pause, ~/resume, ~/toggle_paused, ~/is_paused (std_srvs/Trigger) "
+        epilog="Pause/resume: services ~/pause, ~/resume, ~/toggle_paused, ~/is_paused, ~/play_next "
+               "(std_srvs/Trigger) "
                "of node /drillstring/player; rate: 'ros2 param set /drillstring/player rate R'. "
                "ROS arguments go after --ros-args.")
     p.add_argument("bag", help="bag directory or .mcap file")
@@ -85,6 +87,7 @@ class Timeline:
         self.paused = paused
         self._wall0 = now()
         self._bag0 = bag_start_ns
+        self.next_requested = 0
 
     def bag_now(self) -> int:
         with self.cond:
@@ -110,6 +113,15 @@ class Timeline:
                 self._reanchor()
             self.cond.notify_all()
 
+    def request_next(self) -> bool:
+        """While paused: let one more message through (rosbag2's play_next)."""
+        with self.cond:
+            if not self.paused:
+                return False
+            self.next_requested += 1
+            self.cond.notify_all()
+            return True
+
     def jump(self, bag_ns: int) -> None:
         with self.cond:
             self._wall0, self._bag0 = self._now(), bag_ns
@@ -124,6 +136,10 @@ class Timeline:
                     if lag <= 0:
                         return True
                     self.cond.wait(min(lag, 0.1))
+                elif self.next_requested:
+                    self.next_requested -= 1
+                    self._bag0 = max(self._bag0, bag_ns)  # the paused clock moves to this message
+                    return True
                 else:
                     self.cond.wait(0.1)
             return False
@@ -171,7 +187,8 @@ def make_node(reader: BagReader, args, stop: threading.Event):
                 self.clock_pub = self.create_publisher(Clock, interfaces.CLOCK, 10)
                 self.create_timer(1.0 / args.clock, self._publish_clock)
             for srv, fn in (("pause", self._pause), ("resume", self._resume),
-                            ("toggle_paused", self._toggle), ("is_paused", self._is_paused)):
+                            ("toggle_paused", self._toggle), ("is_paused", self._is_paused),
+                            ("play_next", self._play_next)):
                 self.create_service(Trigger, f"~/{srv}", fn)
 
         @staticmethod
@@ -212,6 +229,11 @@ def make_node(reader: BagReader, args, stop: threading.Event):
         def _toggle(self, _req, resp):
             self.timeline.set_paused(not self.timeline.paused)
             resp.success, resp.message = True, "paused" if self.timeline.paused else "playing"
+            return resp
+
+        def _play_next(self, _req, resp):
+            resp.success = self.timeline.request_next()
+            resp.message = "next message released" if resp.success else "not paused: call ~/pause first"
             return resp
 
         def _is_paused(self, _req, resp):

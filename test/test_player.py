@@ -93,6 +93,18 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
                      and "Subscribed to topic" in procs.log("recorder_sim"), 60,
                      what="recorders subscribed to the player's topics")
             assert not client.set_rate(-1.0).successful  # rejected, running value stays
+            for _ in range(3):  # while paused: one message per call
+                assert client.trigger("/drillstring/player/play_next").success
+            live = out / "replayed_0.mcap"
+
+            def on_disk() -> int:  # VEL messages in the recorder's unfinished file (flushed every 0.25 s)
+                _, channels, messages, _, _ = bag_module._salvage_records(live)
+                return sum(1 for m in messages if channels[m.channel_id].topic == VEL)
+
+            wait_for(lambda: on_disk() == 3, 10, interval=0.05, what="the 3 released messages recorded")
+            t_check = time.monotonic()
+            wait_for(lambda: time.monotonic() - t_check > 0.6, 5, what="0.6 s more of pause")
+            assert on_disk() == 3, "published while paused"
             t_resume = time.time_ns()
             assert client.trigger("/drillstring/player/resume").success
             assert not client.trigger("/drillstring/player/is_paused").success
@@ -115,8 +127,8 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
     r = BagReader(out)
     got = list(r.messages([VEL]))
     assert [m.data for m in got] == sent  # every message, in order, byte for byte
-    assert got[0].log_time_ns >= t_resume - 5_000_000, "published while paused"
-    span = (got[-1].log_time_ns - got[0].log_time_ns) / 1e9
+    assert got[2].log_time_ns < t_resume <= got[3].log_time_ns + 5_000_000
+    span = (got[-1].log_time_ns - got[3].log_time_ns) / 1e9  # from the resume on
     assert 1.3 < span < 2.6, f"replay took {span:.2f} s (1 s at rate 1 + 3 s at rate 4 = 1.75 s expected)"
     assert got[-1].log_time_ns <= t_end
     clock = [deserialize_message(m.data, Clock).clock for m in r.messages(["/clock"])]
