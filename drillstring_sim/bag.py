@@ -181,7 +181,7 @@ class Qos:
                                    ("system_default", "transient_local", "volatile")),
                    deadline_ns=dur(d.get("deadline")), lifespan_ns=dur(d.get("lifespan")),
                    liveliness=name(d.get("liveliness", "automatic"),
-                                   ("system_default", "automatic", "", "manual_by_topic")),
+                                   ("system_default", "automatic", "manual_by_node", "manual_by_topic")),
                    liveliness_lease_duration_ns=dur(d.get("liveliness_lease_duration")),
                    avoid_ros_namespace_conventions=bool(d.get("avoid_ros_namespace_conventions", False)))
 

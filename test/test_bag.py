@@ -346,3 +346,17 @@ def test_cli_info_repair_and_errors(reference, tmp_path):
     assert again.returncode == 0 and "Messages:" in again.stdout
     r = _cli("bag", "repair", str(garbage))
     assert r.returncode in (0, 2) and "Traceback" not in r.stderr
+
+
+def test_qos_round_trip_and_version_8_enums():
+    q = Qos(history="keep_all", depth=0, reliability="best_effort", durability="transient_local",
+            deadline_ns=1_500_000_000, lifespan_ns=bag.INFINITE_NS, liveliness="manual_by_topic",
+            liveliness_lease_duration_ns=3, avoid_ros_namespace_conventions=True)
+    assert bag.parse_qos_list(bag.dump_qos_list([q, Qos()])) == [q, Qos()]
+    assert q.to_dict()["deadline"] == {"sec": 1, "nsec": 500_000_000}
+    v8 = {"history": 1, "depth": 10, "reliability": 2, "durability": 1, "liveliness": 1,
+          "deadline": {"sec": 0, "nsec": 0}}
+    got = bag.parse_qos_list([v8])[0]
+    assert (got.history, got.reliability, got.durability, got.liveliness) == \
+        ("keep_last", "best_effort", "transient_local", "automatic")
+    assert bag.parse_qos_list("") == [] and bag.parse_qos_list("{not yaml") == []
