@@ -95,11 +95,17 @@ def parse_values(spec: str, name: str) -> list:
     out = []
     for item in text.split(","):
         try:
-            out.append(yaml.safe_load(item) if item.strip() else None)
+            value = yaml.safe_load(item) if item.strip() else None
         except yaml.YAMLError:
-            out.append(item.strip())
-        if out[-1] is None:
+            value = item.strip()
+        if isinstance(value, str):
+            try:  # YAML 1.1 reads 1e5 (no dot) as a string
+                value = float(value)
+            except ValueError:
+                pass
+        if value is None:
             raise ParameterError(f"--grid {name}={spec!r}: empty value")
+        out.append(value)
     return out
 
 

@@ -171,3 +171,12 @@ def test_progress_bar_over_processes(tmp_path, capsys):
     assert rc == 0
     err = capsys.readouterr().err
     assert "3/3" in err and "run" in err  # tqdm's bar reached the total
+
+
+def test_grid_values():
+    from drillstring_sim.sweep import parse_values
+
+    assert parse_values("5e4,1e5,2.5E5", "W_ob") == [50000.0, 100000.0, 250000.0]  # YAML 1.1 reads 1e5 as text
+    assert parse_values("0:1:3", "x") == [0.0, 0.5, 1.0]
+    assert parse_values("torque,velocity", "drive_mode") == ["torque", "velocity"]
+    assert parse_values("3", "n") == [3]
