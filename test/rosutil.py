@@ -21,9 +21,32 @@ BIN = Path(sys.executable).parent
 _counter = itertools.count()
 
 
+_held_locks: list = []  # open lock files: a domain id stays ours until this process exits
+
+
 def unique_domain_id() -> int:
-    """A ROS domain id in 1..100 unlikely to be used by a concurrent test run."""
-    return 1 + (os.getpid() * 13 + next(_counter) * 37) % 100
+    """A ROS domain id in 1..101 that no other process using this helper holds.
+
+    Each id is claimed with an exclusive ``flock`` on a file in the temp dir,
+    kept until this process exits, so concurrent test runs and benchmarks on
+    one machine never share a domain (ids above 101 would reach the
+    ephemeral port range with Fast DDS's port mapping).
+    """
+    import fcntl
+    import tempfile
+
+    start = (os.getpid() * 13 + next(_counter) * 37) % 101
+    for i in range(101):
+        domain = 1 + (start + i) % 101
+        lock = open(Path(tempfile.gettempdir()) / f"drillstring-ros-domain-{domain}.lock", "w")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        _held_locks.append(lock)
+        return domain
+    raise RuntimeError("all ROS domain ids 1..101 are held by other processes")
 
 
 def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
