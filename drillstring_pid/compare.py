@@ -443,6 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--offline", action="store_true", help="run the built-in controllers on the core, no ROS")
     ap.add_argument("--reset-check", type=float, default=3.0, metavar="S",
                     help="simulated seconds re-run after ~/reset to check the controller resets (0: skip)")
+    ap.add_argument("--domain-id", type=int, metavar="N",
+                    help="ROS_DOMAIN_ID for the harness and its processes (default: $ROS_DOMAIN_ID); use a "
+                         "domain no other plant is running in")
     ap.add_argument("--timeout", type=float, default=120.0, metavar="S",
                     help="wall-clock limit per run before the controller is declared stalled")
     return ap
@@ -477,6 +480,10 @@ def main(argv: list[str]) -> int:
             raise ParameterError(f"{opt} {v!r}: must be a number > 0")
     if not (math.isfinite(args.reset_check) and args.reset_check >= 0):
         raise ParameterError(f"--reset-check {args.reset_check!r}: must be >= 0 s")
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= 232:
+            raise ParameterError(f"--domain-id {args.domain_id}: expected 0-232")
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
     case = load_case(args.case, parse_set(args.set))
     if case.settings.drive_mode != "torque":
         raise ParameterError(f"case {case.name}: drive_mode={case.settings.drive_mode!r}: controllers command "
