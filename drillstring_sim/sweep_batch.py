@@ -199,18 +199,19 @@ class StreamingMetrics:
             return np.where(mean > 0, (hi - lo) / (2.0 * mean), np.where(hi > lo, np.inf, 0.0))
 
     def _close_windows(self, t):
+        # only the few runs whose window ends at this sample are touched (index arrays)
         while True:
-            due = t >= self.edge + self.window_s  # False while edge is NaN (not moving yet)
-            if not due.any():
+            idx = np.flatnonzero(t >= self.edge + self.window_s)  # False while edge is NaN (not moving yet)
+            if idx.size == 0:
                 return
-            has = due & (self.w_count > 0)
-            self.last_window = np.where(has, self._ssi(self.w_hi, self.w_lo, self.w_sum / np.maximum(self.w_count, 1)),
-                                        self.last_window)
-            self.edge = np.where(due, self.edge + self.window_s, self.edge)
-            self.w_hi = np.where(due, -np.inf, self.w_hi)
-            self.w_lo = np.where(due, np.inf, self.w_lo)
-            self.w_sum = np.where(due, 0.0, self.w_sum)
-            self.w_count = np.where(due, 0.0, self.w_count)
+            has = idx[self.w_count[idx] > 0]
+            if has.size:
+                self.last_window[has] = self._ssi(self.w_hi[has], self.w_lo[has], self.w_sum[has] / self.w_count[has])
+            self.edge[idx] += self.window_s
+            self.w_hi[idx] = -np.inf
+            self.w_lo[idx] = np.inf
+            self.w_sum[idx] = 0.0
+            self.w_count[idx] = 0.0
 
     def add(self, i: int, t: float, t_next: float | None, omega_r, omega_b, T_m, stuck, theta_r):
         """Sample ``i`` at time ``t``; ``t_next`` the next sample's time (None at the last)."""
