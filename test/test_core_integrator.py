@@ -54,7 +54,7 @@ def test_events_alternate_and_lie_inside_their_steps(velocity_run):
     r = velocity_run
     kinds = [k for _, k in r.events]
     times = np.array([t for t, _ in r.events])
-    assert kinds[0] == SLIP and REVERSAL not in kinds
+    assert kinds[0] == SLIP and kinds[1] == STICK and REVERSAL not in kinds
     assert all(a != b for a, b in zip(kinds, kinds[1:]))  # slip, stick, slip, ...
     assert np.all(np.diff(times) > 0)
     # each event lies in the output step where the sampled phase flips
