@@ -107,6 +107,16 @@ class Listener:
         finally:
             self.node.destroy_client(client)
 
+    def resume_when_connected(self, subscribers: int, timeout: float = 30.0) -> None:
+        """For a plant started paused: once it is discovered (its /diagnostics heard) and ``subscribers``
+        subscriptions of joint_states exist (this listener included), resume it, so no state is missed."""
+        from std_srvs.srv import Trigger
+
+        wait_for(lambda: self.diagnostics and self.node.count_subscribers(ifc.JOINT_STATES) >= subscribers,
+                 timeout, what=f"plant discovered and {subscribers} joint_states subscribers")
+        r = self.call(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", Trigger, Trigger.Request())
+        assert r.success, r.message
+
     def close(self):
         self._stop = True
         self.thread.join(timeout=5)
@@ -135,8 +145,9 @@ def run_closed_loop(tmp_path, duration: float, timeout: float, rate: str = "100.
     listener = Listener(env)
     try:
         with Processes(env, tmp_path) as procs:
-            procs.start("plant", plant_argv("clock_mode:=lockstep", f"rate_hz:={rate}"))
+            procs.start("plant", plant_argv("clock_mode:=lockstep", f"rate_hz:={rate}", "start_paused:=true"))
             procs.start("pid", pid_argv())
+            listener.resume_when_connected(subscribers=2)
             wait_for(lambda: listener.last_t() >= duration - 1e-9, timeout, interval=0.1,
                      what=f"t >= {duration} s (plant log: {procs.log('plant')[-500:]})")
             data = listener.array()

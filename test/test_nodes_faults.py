@@ -71,7 +71,10 @@ def test_plant_killed_pid_freezes_and_restarts_cleanly(tmp_path):
             wait_for(lambda: "integrator frozen" in procs.log("pid"), 10.0, what="PID: integrator frozen")
             with listener.lock:
                 listener.states.clear()
-            procs.start("plant2", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0"))
+            with listener.lock:
+                listener.diagnostics.clear()
+            procs.start("plant2", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "start_paused:=true"))
+            listener.resume_when_connected(subscribers=2)
             wait_for(lambda: listener.last_t() >= 5.0 and listener.array()[0, 0] == 0.0, 60.0,
                      what="5 s of the new run")
             assert "controller reset" in procs.log("pid")
