@@ -172,8 +172,16 @@ def bench_throughput(work: Path) -> None:
                 rec.wait(timeout=60)
                 line = procs.log("pub").strip().splitlines()[-1]
             n_sent, secs = int(line.split()[1]), float(line.split()[3])
-            stored = BagReader(out).message_count
+            reader = BagReader(out)
+            stored = reader.message_count
             achieved = n_sent / secs
+            if stored != n_sent:  # which ones: value i went to topic i % 10
+                from rclpy.serialization import deserialize_message
+                from std_msgs.msg import Float64
+
+                have = {int(deserialize_message(m.data, Float64).data) for m in reader.messages()}
+                missing = sorted(set(range(n_sent)) - have)
+                print(f"    missing values {missing[:8]}{' ...' if len(missing) > 8 else ''}")
             print(f"  {executor:<7} target {rate:>6}/s  published {achieved:>7.0f}/s  sent {n_sent:>7}  "
                   f"stored {stored:>7}{'' if stored == n_sent else '  LOST ' + str(n_sent - stored)}", flush=True)
             if stored == n_sent:
