@@ -94,7 +94,8 @@ def test_non_finite_state_stops_integration_and_is_reported(tmp_path):
     listener = Listener(env, controller=lambda row: 1e308)
     try:
         with Processes(env, tmp_path) as procs:
-            procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "max_torque_nm:=1.0e+308"))
+            procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "max_torque_nm:=1.0e+308",
+                                            "J_r:=1.0e-300"))  # overflows within a few steps
             wait_for(_diag(listener, _level=2), 30.0, what="diagnostics level ERROR")
             with listener.lock:
                 d = [x for x in listener.diagnostics if x["_level"] == 2][-1]
