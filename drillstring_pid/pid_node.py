@@ -215,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from rclpy.signals import SignalHandlerOptions
 
+    from drillstring_sim.plant_node import default_localhost_discovery
+
+    default_localhost_discovery()
     try:
         # own SIGINT handling: the context stays valid for the last log line
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

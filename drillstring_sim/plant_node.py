@@ -700,6 +700,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from rclpy.signals import SignalHandlerOptions
 
+    localhost = default_localhost_discovery()
     try:
         # own SIGINT handling: the context stays valid for the last log line
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -715,6 +716,9 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as exc:
             rclpy.logging.get_logger(f"{ifc.NAMESPACE[1:]}.{ifc.PLANT_NODE}").error(str(exc))
             return 2
+        if localhost:
+            node.get_logger().info("discovery: localhost only (ROS_AUTOMATIC_DISCOVERY_RANGE not set; "
+                                   "set it to SUBNET to reach other machines)")
         executor = make_executor(kind=node.executor_name)
         executor.add_node(node)
         set_priority(node.realtime_priority, node.get_logger())
@@ -731,6 +735,19 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def default_localhost_discovery() -> bool:
+    """Localhost-only discovery unless the user configured discovery; True when this default was applied.
+
+    Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (and the same ``ROS_DOMAIN_ID``) to reach other machines.
+    """
+    import os
+
+    if any(k in os.environ for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")):
+        return False
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return True
 
 
 def _stop_on_signals():

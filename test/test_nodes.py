@@ -365,3 +365,15 @@ def test_example_external_controller_drives_the_plant(tmp_path):
     # lockstep advanced only on the controller's answers; with integral action the bit reaches the setpoint
     assert abs(data[-1, 4] - 8.0) < 0.05, data[-1]
     assert data[-1, 5] == pytest.approx((325.0 + 38.64) * data[-1, 4], rel=0.02)  # T_m balances the damping
+
+
+def test_nodes_default_to_localhost_discovery(monkeypatch):
+    from drillstring_sim.plant_node import default_localhost_discovery
+
+    for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
+        monkeypatch.delenv(key, raising=False)
+    assert default_localhost_discovery() is True
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+    assert default_localhost_discovery() is False
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
