@@ -185,30 +185,36 @@ def write_params(case, path: Path, duration: float, controllers) -> None:
 
 
 class Harness:
-    """The harness's own ROS node: records states and commands, calls the plant's services."""
+    """The harness's own ROS node: records states (raw, decoded afterwards), calls the plant's services.
+
+    A lockstep run goes as fast as plant and controller can exchange messages; the harness
+    must not fall behind the plant's publisher history, so its callback only keeps the
+    serialized message (decoded after the run) and it spins the events executor.
+    """
 
     def __init__(self):
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64
         from std_srvs.srv import Trigger
+
+        from drillstring_sim.plant_node import make_executor
 
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("compare_harness", namespace=NAMESPACE, context=self.context)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.lock = threading.Lock()
-        self.states: dict[float, tuple] = {}
-        self.commands: list[float] = []
-        self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, qos)
-        self.node.create_subscription(Float64, ifc.TORQUE_CMD, self._on_command, qos)
+        self.raw: list[bytes] = []
+        self._decoded: dict[float, tuple] = {}
+        self._JointState = JointState
+        self._pos = 0
+        self._latest = -math.inf
+        self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_raw, qos, raw=True)
         self.clients = {n: self.node.create_client(Trigger, f"{NAMESPACE}/{ifc.PLANT_NODE}/{n}")
                         for n in ("reset", "resume", "pause")}
         self._Trigger = Trigger
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -218,31 +224,40 @@ class Harness:
         while not self._stop.is_set() and self.context.ok():
             self.executor.spin_once(timeout_sec=0.05)
 
-    def _on_state(self, msg):
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        try:
-            ir, ib = msg.name.index(ifc.JOINT_NAMES[0]), msg.name.index(ifc.JOINT_NAMES[1])
-            row = (msg.position[ir], msg.velocity[ir], msg.position[ib], msg.velocity[ib], msg.effort[ir])
-        except (ValueError, IndexError):
-            return
-        with self.lock:
-            self.states[round(t, 9)] = row
+    def _on_raw(self, data: bytes) -> None:
+        self.raw.append(data)  # list.append is atomic; decoding happens in the main thread
 
-    def _on_command(self, msg):
-        with self.lock:
-            self.commands.append(msg.data)
+    def _decode(self) -> dict[float, tuple]:
+        from rclpy.serialization import deserialize_message
+
+        raw = self.raw
+        end = len(raw)
+        for data in raw[self._pos:end]:
+            msg = deserialize_message(data, self._JointState)
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            try:
+                names = list(msg.name)
+                ir, ib = names.index(ifc.JOINT_NAMES[0]), names.index(ifc.JOINT_NAMES[1])
+                row = (msg.position[ir], msg.velocity[ir], msg.position[ib], msg.velocity[ib], msg.effort[ir])
+            except (ValueError, IndexError):
+                continue
+            self._decoded[round(t, 9)] = row
+            self._latest = max(self._latest, t)
+        self._pos = end
+        return self._decoded
 
     def clear(self):
-        with self.lock:
-            self.states, self.commands = {}, []
+        self.raw = []
+        self._pos = 0
+        self._decoded = {}
+        self._latest = -math.inf
 
     def latest_t(self) -> float:
-        with self.lock:
-            return max(self.states) if self.states else -math.inf
+        self._decode()
+        return self._latest
 
     def trace(self) -> Trace:
-        with self.lock:
-            items = sorted(self.states.items())
+        items = sorted(self._decode().items())
         arr = np.array([(t, *row) for t, row in items], dtype=float).reshape(-1, 6)
         return Trace(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], arr[:, 5])
 
@@ -304,16 +319,11 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
                                   f"no state received (controller {why})")
         time.sleep(0.2)  # let the answer to the final state arrive before counting
         trace = harness.trace()
-        with harness.lock:
-            commands = list(harness.commands)
         out.trace = trace
         n_states = len(trace.t)
         expected = int(round(duration / dt)) + 1
         if done and n_states < expected:
             out.notes.append(f"harness recorded {n_states} of {expected} states")
-        bad = [c for c in commands if not math.isfinite(c)]
-        if bad:
-            out.violations.append(f"{len(bad)} non-finite command(s), e.g. {bad[0]!r}")
         if done and reset_check_s > 0 and ctrl.poll() is None:
             harness.clear()
             if harness.call("reset") and harness.call("resume"):
@@ -355,8 +365,10 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         line = next(ln for ln in plant_log.splitlines() if "controller lost" in ln)
         at = line.split("state at t=")[1].split(" s")[0] if "state at t=" in line else "?"
         out.violations.insert(0, f"missed a state in lockstep (plant fell back at t={at} s)")
-    if "rejected non-finite" in plant_log and not any("non-finite" in v for v in out.violations):
-        out.violations.append("plant rejected non-finite commands")
+    rejected = [ln for ln in plant_log.splitlines() if "rejected non-finite" in ln]
+    if rejected:
+        first = rejected[0].split("rejected non-finite ")[1].split(" (")[0]
+        out.violations.append(f"non-finite command(s): the plant rejected e.g. {first!r}")
     out.wall_s = time.monotonic() - t0
     return out
 
@@ -541,8 +553,8 @@ def _run_ros(case, names, externals, duration, out_dir, args) -> list[Outcome]:
                              reset_check_s=args.reset_check, timeout_s=args.timeout)
             if label in names and o.trace is not None and len(o.trace.t) > 1:
                 ref = offline_trace(case, label, duration)
-                n = min(len(ref.t), len(o.trace.t))
-                gap = float(np.max(np.abs(ref.omega_b[:n] - o.trace.omega_b[:n])))
+                _, i_ref, i_run = np.intersect1d(np.round(ref.t, 9), np.round(o.trace.t, 9), return_indices=True)
+                gap = float(np.max(np.abs(ref.omega_b[i_ref] - o.trace.omega_b[i_run]))) if i_ref.size else math.inf
                 if gap > REPEAT_TOL:
                     o.violations.append(f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s)")
             outcomes.append(o)
