@@ -3,9 +3,8 @@
 Each controller runs in a closed loop with the plant node in ``lockstep``
 (deterministic: the plant integrates period k+1 only after the command
 answering state k arrived), over the topic contract of ``docs/interfaces.md``.
-The harness records the plant's ``/drillstring/joint_states`` and the
-controller's ``/drillstring/turntable/torque_cmd`` from its own node and
-reports, per controller: time to first breakaway, settling time of the bit,
+The harness records the plant's ``/drillstring/joint_states`` from its own
+node and reports, per controller: time to first breakaway, settling time of the bit,
 SSI (last window and cumulative), stick-time fraction, peak and RMS motor
 torque and the energy delivered by the motor; a table on the terminal, a CSV
 and a PNG overlaying the bit velocities.
@@ -19,7 +18,7 @@ Conformance, checked for every controller (the ``conformance`` column):
 
 * answers every state in lockstep: the plant never fell back for lack of a
   command, every recorded state got a command, the run reached its end;
-* finite commands: no NaN/inf was published;
+* finite commands: the plant rejected no NaN/inf command (its log);
 * respects reset: after the run the plant is reset (``~/reset``) and
   resumed; the first ``--reset-check`` seconds must repeat the first run
   exactly (a controller that keeps its integral across a reset does not);
