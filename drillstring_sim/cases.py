@@ -36,8 +36,23 @@ CONTROLLERS = ("none", "pid")
 RUN_KEYS = ("duration_s", "controller", "description")
 #: ROS parameters every node accepts; ignored by the core.
 ROS_KEYS = ("use_sim_time",)
-#: Numbers with an exponent that YAML 1.1 leaves as strings (9e4, 1.5e4, -2E3).
-_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+class _ParamLoader(yaml.SafeLoader):
+    """YAML as ROS's parameter parser reads it: ``9e4`` and ``1.5e4`` are numbers.
+
+    YAML 1.1 (PyYAML) leaves exponent numbers without a dot as strings, while
+    rcl's parser reads them as doubles; a case file or ``--set`` must mean the
+    same in both.
+    """
+
+
+_ParamLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$"), list("-+0123456789."))
+
+
+def _load_yaml(text: str):
+    return yaml.load(text, Loader=_ParamLoader)  # noqa: S506 - a SafeLoader subclass
 
 
 def config_dir() -> Path:
@@ -101,7 +116,7 @@ def read_sections(path: Path) -> dict[str, dict[str, Any]]:
     except OSError as exc:
         raise ConfigError(f"cannot read {path}: {exc.strerror}") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = _load_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
@@ -143,11 +158,9 @@ def parse_set(items: list[str] | None) -> dict[str, dict[str, Any]]:
         if not sep or not name:
             raise ParameterError(f"--set {item!r}: expected NAME=VALUE")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else None
+            value = _load_yaml(raw) if raw.strip() else None
         except yaml.YAMLError:
             value = raw
-        if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value.strip()):
-            value = float(value)  # YAML 1.1 reads 9e4 and 1.5e4 as strings; a user means numbers
         if value is None:
             raise ParameterError(f"--set {item!r}: missing value")
         section, dot, key = name.rpartition(".")

@@ -52,7 +52,7 @@ def test_friction_law_bounds_and_direction(p, omega, T_eb):
     T_fb = float(friction_torque(omega, T_eb, p))
     assert math.isfinite(T_fb)
     assert abs(T_fb) <= p.T_sb * (1 + 1e-12) + 1e-9
-    if abs(omega) >= p.D_v and p.W_ob > 0:
+    if abs(omega) >= p.D_v and p.R_b * p.W_ob > 0:
         assert math.copysign(1.0, T_fb) == math.copysign(1.0, omega)  # opposes the motion
         assert abs(T_fb) >= p.T_cb * (1 - 1e-12)
     elif abs(T_eb) < p.T_sb:
@@ -87,7 +87,7 @@ def test_integrator_finite_consistent_and_energy_closes(p, drive):
     stuck = r.stuck
     assert np.all(r.omega_b[stuck] == 0.0)
     assert np.all(np.abs(r.T_fb[stuck]) <= p.T_sb * (1 + 1e-9) + 1e-9)
-    slipping = ~stuck & (np.abs(r.omega_b) > 1e-9) & (p.W_ob > 0)
+    slipping = ~stuck & (np.abs(r.omega_b) > 1e-9) & (p.R_b * p.W_ob * p.mu_cb > 0)
     assert np.all(np.sign(r.T_fb[slipping]) == np.sign(r.omega_b[slipping]))
     # every event changes phase: breakaway and stick alternate with the stuck flag
     kinds = [kind for _, kind in r.events]
