@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Soft real time and lockstep speed of plant_node + pid_node (two processes), side by side.
 
-Realtime (fig12, rate_hz 1000, ``--seconds`` of wall time each, default 60):
+Realtime (fig12, rate_hz 1000, ``--seconds`` of wall time each, default 60, statistics reset after a
+2 s warm-up):
 step-time jitter p50/p99/max (lateness of each step start against its
 deadline), late-step fraction (a step that starts more than one period late),
 closed-loop latency (plant publishes state k -> the PID's command for it
@@ -65,6 +66,9 @@ class Diagnostics:
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, 10)
         from rclpy.executors import SingleThreadedExecutor
 
+        from std_srvs.srv import Trigger
+
+        self.reset_client = self.node.create_client(Trigger, "/drillstring/plant/reset_statistics")
         self.ex = SingleThreadedExecutor(context=self.context)
         self.ex.add_node(self.node)
         self.stop = False
@@ -79,6 +83,16 @@ class Diagnostics:
         for s in m.status:
             if s.name == "/drillstring/plant":
                 self.last = {kv.key: kv.value for kv in s.values}
+
+    def reset_statistics(self):
+        from std_srvs.srv import Trigger
+
+        future = self.reset_client.call_async(Trigger.Request())
+        deadline = time.monotonic() + 10
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise RuntimeError("no answer from /drillstring/plant/reset_statistics")
+            time.sleep(0.01)
 
     def close(self):
         self.stop = True
@@ -120,6 +134,8 @@ def realtime(seconds: float, executor: str, priority: int, extra: tuple[str, ...
                 if time.monotonic() > deadline or plant.poll() is not None:
                     raise RuntimeError("plant and PID did not connect: " + Path(plant_log.name).read_text()[-400:])
                 time.sleep(0.1)
+            time.sleep(2.0)  # warm-up, then statistics from zero
+            diag.reset_statistics()
             c0 = (cpu_seconds(plant.pid), cpu_seconds(pid.pid))
             w0 = time.monotonic()
             time.sleep(seconds)
@@ -136,7 +152,7 @@ def realtime(seconds: float, executor: str, priority: int, extra: tuple[str, ...
     on_time, stale = int(d["commands_on_time"]), int(d["commands_stale"])
     return {
         "jitter_p50_ms": float(d["step_jitter_p50_ms"]), "jitter_p99_ms": float(d["step_jitter_p99_ms"]),
-        "jitter_max_ms": float(d["step_jitter_max_ms"]), "late_pct": 100.0 * int(d["late_steps"]) / max(1, steps),
+        "jitter_max_ms": float(d["step_jitter_max_ms"]), "late_pct": 100.0 * float(d["late_step_fraction"]),
         "rtt_p50_ms": float(d["command_round_trip_p50_ms"]), "rtt_p99_ms": float(d["command_round_trip_p99_ms"]),
         "on_time_pct": 100.0 * on_time / max(1, on_time + stale), "steps": steps,
         "cpu_plant_pct": 100.0 * (c1[0] - c0[0]) / wall, "cpu_pid_pct": 100.0 * (c1[1] - c0[1]) / wall,

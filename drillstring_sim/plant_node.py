@@ -118,7 +118,7 @@ def _help() -> str:
         f"publishes  {ifc.JOINT_STATES} (sensor_msgs/JointState, joints turntable, bit), the Float64",
         f"           quantities under {ifc.NAMESPACE}/, {ifc.STUCK}, {ifc.CLOCK}, {ifc.DIAGNOSTICS} (1 Hz)",
         f"subscribes {ifc.TORQUE_CMD} [N·m], {ifc.VELOCITY_CMD} [rad/s] (std_msgs/Float64)",
-        "services   ~/reset ~/pause ~/resume ~/step (std_srvs/Trigger)",
+        "services   ~/reset ~/pause ~/resume ~/step ~/reset_statistics (std_srvs/Trigger)",
         "",
         "example: plant_node --ros-args --params-file config/fig12.yaml -p clock_mode:=lockstep",
     ]
@@ -268,6 +268,7 @@ def build_node():
             self.create_service(Trigger, "~/pause", self._srv_pause)
             self.create_service(Trigger, "~/resume", self._srv_resume)
             self.create_service(Trigger, "~/step", self._srv_step)
+            self.create_service(Trigger, "~/reset_statistics", self._srv_reset_statistics)
             self.add_on_set_parameters_callback(self._on_set_parameters)
 
             self.msg_joints = JointState()
@@ -444,6 +445,12 @@ def build_node():
             self.get_logger().info(f"resumed at t={self.t:.6f} s")
             response.success = True
             response.message = f"resumed at t={self.t:.6f} s" if was else f"was running (t={self.t:.6f} s)"
+            return response
+
+        def _srv_reset_statistics(self, request, response):
+            self.jitter, self.window_jitter, self.latency = _Histogram(), _Histogram(), _Histogram()
+            self.late_steps = self.resyncs = self.commands_on_time = self.commands_stale = 0
+            response.success, response.message = True, f"statistics reset at t={self.t:.6f} s"
             return response
 
         def _srv_step(self, request, response):
