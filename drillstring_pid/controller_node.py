@@ -129,6 +129,7 @@ def build_node(kind: str):
             self.t_last: float | None = None
             self.wall_last: float | None = None
             self.frozen = False
+            self.dt_last = math.inf
             self.bad_states = 0
             from rclpy.clock import Clock, ClockType
 
@@ -197,9 +198,16 @@ def build_node(kind: str):
                                        f"(plant reset): controller reset")
                 self.ctrl.reset()
             elif self.frozen:
-                self.ctrl.skip_gap()
-                self.get_logger().info(f"joint_states back at t={t:.6f} s: controller resumes")
+                gap = t - self.t_last
+                if gap > 2.0 * self.dt_last:
+                    # the plant went on without us: the silent gap is not integrated (no wind-up);
+                    # a plant that was only paused continues with the next period as usual
+                    self.ctrl.skip_gap()
+                self.get_logger().info(f"joint_states back at t={t:.6f} s after a {gap:.6f} s gap: "
+                                       f"controller resumes")
             self.frozen = False
+            if self.t_last is not None and t > self.t_last:
+                self.dt_last = t - self.t_last
             self.t_last = t
             self.wall_last = time.monotonic()
             self.msg.data = float(self.ctrl.update(t, w_r, w_b, T_m))

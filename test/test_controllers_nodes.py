@@ -91,3 +91,56 @@ def test_closed_loop_and_run_time_parameters(tmp_path):
     finally:
         node.destroy_node()
         ctx.try_shutdown()
+
+
+@pytest.mark.ros
+def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
+    """Paused past state_timeout_s, the node freezes, then resumes: the run equals the offline loop."""
+    import numpy as np
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    from drillstring_pid.controllers import ZTorque, ZTorqueGains
+    from drillstring_sim.parameters import PlantParameters
+    from drillstring_sim.simulation import simulate
+
+    env = ros_env()
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("test_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    states = {}
+    node.create_subscription(JointState, "/drillstring/joint_states",
+                             lambda m: states.__setitem__(round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6),
+                                                          m.velocity[1]), 1000)
+    resume = node.create_client(Trigger, "/drillstring/plant/resume")
+
+    def spin_until(cond, timeout, what):
+        def step():
+            ex.spin_once(timeout_sec=0.05)
+            return cond()
+        return wait_for(step, timeout, interval=0.0, what=what)
+
+    try:
+        with Processes(env, log_dir=tmp_path) as procs:
+            procs.start("plant", [executable("plant_node"), "--ros-args", "-p", "clock_mode:=lockstep",
+                                  "-p", "torque_nm:=0.0", "-p", "pause_at_s:=3.0"])
+            spin_until(lambda: 0.0 in states, 30, "the plant's first state")
+            procs.start("ctrl", [executable("ztorque_node"), "--ros-args", "-p", "setpoint_rad_s:=6.0",
+                                 "-p", "state_timeout_s:=0.3"])
+            spin_until(lambda: max(states) >= 3.0, 60, "the plant to pause at 3 s")
+            spin_until(lambda: "integrator frozen" in procs.log("ctrl"), 10, "the controller to freeze")
+            assert resume.wait_for_service(timeout_sec=10.0)
+            fut = resume.call_async(Trigger.Request())
+            spin_until(fut.done, 10, "resume")
+            spin_until(lambda: max(states) >= 6.0, 60, "6 s of simulated time")
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
+    ref = simulate(PlantParameters(), 6.0, controller=ZTorque(ZTorqueGains(setpoint_rad_s=6.0)), dt=0.01)
+    got = np.array([states[round(t, 6)] for t in ref.t])
+    assert np.max(np.abs(got - ref.omega_b)) < 1e-9
