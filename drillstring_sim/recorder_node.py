@@ -175,7 +175,7 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
                     self.get_logger().warning(f"topic {topic} has several types {types}: recording {type_name}")
                 try:
                     msg_type = get_message(type_name)
-                except (AttributeError, ModuleNotFoundError, ValueError) as exc:
+                except (AttributeError, ImportError, ValueError) as exc:
                     self.get_logger().error(f"cannot record {topic}: type {type_name} not installed ({exc})")
                     self.failed.add(topic)
                     continue
