@@ -185,11 +185,11 @@ def run_chunk(cases, controller, gains_list, duration_s=None, progress_queue=Non
     """Unit of work for a process or Dask worker: one batch, metrics as plain arrays."""
     from drillstring_sim.sweep_batch import run_batch
 
-    cb = None
-    if progress_queue is not None:
-        def cb(fraction):
-            progress_queue.put((chunk_id, fraction))
-    return run_batch(cases, controller, duration_s, gains_list if controller != "none" else None, progress=cb)
+    def cb(fraction):
+        progress_queue.put((chunk_id, fraction))
+
+    return run_batch(cases, controller, duration_s, gains_list if controller != "none" else None,
+                     progress=cb if progress_queue is not None else None)
 
 
 def _payload(chunk, controller):
