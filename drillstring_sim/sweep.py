@@ -222,8 +222,9 @@ class _Progress:
 
 
 def run_points(points: list[Point], controller: str, *, workers: int = 1, cluster: str | None = None,
-               progress: bool = False, chunk_runs: int = CHUNK_RUNS, duration_s: float | None = None) -> None:
-    """Fill ``point.metrics`` for every valid point (in place)."""
+               progress: bool = False, chunk_runs: int = CHUNK_RUNS, duration_s: float | None = None,
+               on_chunk=None) -> None:
+    """Fill ``point.metrics`` for every valid point (in place); ``on_chunk()`` after each chunk."""
     chunks = make_chunks(points, workers if cluster is None else max(workers, 1), chunk_runs)
     bar = _Progress(sum(map(len, chunks)), progress)
     for i, c in enumerate(chunks):
@@ -232,6 +233,8 @@ def run_points(points: list[Point], controller: str, *, workers: int = 1, cluste
     def store(chunk, result):
         for j, p in enumerate(chunk):
             p.metrics = {k: float(v[j]) for k, v in result.items()}
+        if on_chunk is not None:
+            on_chunk()
 
     try:
         if cluster is not None:
@@ -325,18 +328,22 @@ def _fmt(v) -> str:
 def write_csv(path: Path, axes: list[Axis], points: list[Point]) -> None:
     from drillstring_sim.sweep_batch import METRICS
 
-    with open(path, "w", newline="") as fh:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["run", *(a.name for a in axes), "status", *METRICS])
         for p in points:
             if p.error is not None:
                 status = "invalid: " + p.error
+            elif not p.metrics:
+                status = "pending"
             elif p.metrics.get("failed"):
                 status = "failed: state became non-finite"
             else:
                 status = "ok"
             w.writerow([p.index, *map(_fmt, p.values), status,
                         *(_fmt(p.metrics.get(m)) if p.error is None else "" for m in METRICS)])
+    os.replace(tmp, path)  # readers never see a half-written file
 
 
 def metric_grid(axes: list[Axis], points: list[Point], metric: str) -> np.ndarray:
@@ -460,14 +467,16 @@ def main(argv: list[str]) -> int:
     points = build_points(case_name, axes, args.set, controller)
     n_valid = sum(p.error is None for p in points)
     show = args.progress if args.progress is not None else (sys.stderr.isatty() and n_valid > 50)
-    t0 = time.perf_counter()
-    run_points(points, controller, workers=args.workers, cluster=args.cluster, progress=show,
-               chunk_runs=args.chunk_runs, duration_s=args.duration)
-    wall = time.perf_counter() - t0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "sweep.csv"
+    # the CSV is rewritten after every chunk: an interrupted sweep keeps what it computed
     write_csv(csv_path, axes, points)
+    t0 = time.perf_counter()
+    run_points(points, controller, workers=args.workers, cluster=args.cluster, progress=show,
+               chunk_runs=args.chunk_runs, duration_s=args.duration,
+               on_chunk=lambda: write_csv(csv_path, axes, points))
+    wall = time.perf_counter() - t0
     title = (preset["description"] if preset else f"sweep of {case_name}") + f" — controller {controller}"
     png_path = out / "severity.png"
     drew = plot_maps(png_path, axes, points, title)

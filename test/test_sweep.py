@@ -180,3 +180,28 @@ def test_grid_values():
     assert parse_values("0:1:3", "x") == [0.0, 0.5, 1.0]
     assert parse_values("torque,velocity", "drive_mode") == ["torque", "velocity"]
     assert parse_values("3", "n") == [3]
+
+
+def test_interrupted_sweep_keeps_finished_runs(tmp_path):
+    """Ctrl-C mid-sweep: exit 130, the CSV has every finished run, the rest marked pending."""
+    import signal
+
+    from rosutil import Processes, executable, ros_env, wait_for
+
+    out = tmp_path / "s"
+    csv_path = out / "sweep.csv"
+
+    def rows():
+        return list(csv.DictReader(open(csv_path))) if csv_path.exists() else []
+
+    with Processes(ros_env(), log_dir=tmp_path) as procs:
+        proc = procs.start("sweep", [executable("drillstring"), "sweep", "fig12", "--grid", "K_i=10:60:8",
+                                     "--workers", "1", "--chunk-runs", "1", "--no-progress", "--out", str(out)])
+        wait_for(lambda: any(r["status"] == "ok" for r in rows()), 120, interval=0.05, what="a finished run")
+        proc.send_signal(signal.SIGINT)
+        wait_for(lambda: proc.poll() is not None, 30, what="sweep to stop")
+    assert proc.returncode == 130
+    status = [r["status"] for r in rows()]
+    assert len(status) == 8 and "ok" in status and "pending" in status
+    done = next(r for r in rows() if r["status"] == "ok")
+    assert done["first_breakaway_s"] != ""
