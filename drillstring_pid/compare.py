@@ -395,12 +395,14 @@ def table(outcomes: list[Outcome]) -> str:
 def write_csv(path: Path, outcomes: list[Outcome]) -> None:
     import csv
 
-    with open(path, "w", newline="") as fh:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["controller", *RESULT_KEYS, "conformance", "notes"])
         for o in outcomes:
             w.writerow([o.label, *("" if o.metrics.get(k) is None else f"{o.metrics[k]:.10g}" for k in RESULT_KEYS),
                         o.conformance, "; ".join(o.notes)])
+    os.replace(tmp, path)
 
 
 def plot(path: Path, outcomes: list[Outcome], setpoint: float | None, title: str) -> None:
@@ -512,9 +514,15 @@ def main(argv: list[str]) -> int:
             o.wall_s = time.monotonic() - t0
             outcomes.append(o)
     else:
-        outcomes = _run_ros(case, names, externals, duration, out_dir, args)
+        def partial(done):  # after every controller: an interrupted comparison keeps its results
+            for o in done:
+                if o.trace is not None and len(o.trace.t) > 1 and not o.metrics:
+                    o.metrics = trace_metrics(o.trace, setpoint)
+            write_csv(out_dir / "compare.csv", done)
+
+        outcomes = _run_ros(case, names, externals, duration, out_dir, args, partial)
     for o in outcomes:
-        if o.trace is not None and len(o.trace.t) > 1:
+        if o.trace is not None and len(o.trace.t) > 1 and not o.metrics:
             o.metrics = trace_metrics(o.trace, setpoint)
     print(f"compare {case.name}: {case.description}")
     print(f"  {duration:g} s at {case.settings.rate_hz:g} Hz, setpoint {setpoint:g} rad/s, "
@@ -530,7 +538,7 @@ def main(argv: list[str]) -> int:
     return 0 if all(not o.violations for o in outcomes) else 1
 
 
-def _run_ros(case, names, externals, duration, out_dir, args) -> list[Outcome]:
+def _run_ros(case, names, externals, duration, out_dir, args, on_outcome=None) -> list[Outcome]:
     params = out_dir / "params.yaml"
     write_params(case, params, duration, names)
     log_dir = out_dir / "logs"
@@ -556,6 +564,8 @@ def _run_ros(case, names, externals, duration, out_dir, args) -> list[Outcome]:
                 if gap > REPEAT_TOL:
                     o.violations.append(f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s)")
             outcomes.append(o)
+            if on_outcome is not None:
+                on_outcome(outcomes)
     finally:
         harness.close()
     return outcomes
