@@ -32,7 +32,8 @@ from drillstring_sim.plant_settings import PlantSettings
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
-CONTROLLERS = ("none", "pid")
+#: Controllers a case may name (``drillstring_pid.controllers.CONTROLLERS``), or ``none`` for open loop.
+CONTROLLERS = ("none", "pid", "softspeed", "ztorque", "stiff-pi")
 RUN_KEYS = ("duration_s", "controller", "description")
 #: ROS parameters every node accepts; ignored by the core.
 ROS_KEYS = ("use_sim_time",)

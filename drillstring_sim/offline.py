@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from drillstring_pid.pid import PID
+from drillstring_pid import controllers
 from drillstring_sim.cases import Case
 from drillstring_sim.metrics import summarize
 from drillstring_sim.simulation import SimulationResult, simulate
@@ -10,7 +10,9 @@ from drillstring_sim.simulation import SimulationResult, simulate
 
 def make_controller(case: Case):
     """The case's controller as a ``(t, y) -> u`` callable, or ``None`` for open loop."""
-    return PID(case.pid) if case.controller == "pid" else None
+    if case.controller == "none":
+        return None
+    return controllers.make(case.controller, controllers.case_gains(case, case.controller))
 
 
 def simulate_case(case: Case, duration_s: float | None = None) -> SimulationResult:
@@ -23,6 +25,6 @@ def simulate_case(case: Case, duration_s: float | None = None) -> SimulationResu
 
 def case_metrics(case: Case, result: SimulationResult) -> dict:
     """:func:`~drillstring_sim.metrics.summarize` of a result, with the PID setpoint when used."""
-    setpoint = case.pid.setpoint_rad_s if case.controller == "pid" else None
+    setpoint = None if case.controller == "none" else case.pid.setpoint_rad_s
     return summarize(result.t, result.omega_r, result.omega_b, result.theta_br, result.omega_br,
                      result.stuck, setpoint_rad_s=setpoint)
