@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.drillstring-installed
 OUT    ?= out
 
-.PHONY: setup run test bench clean
+.PHONY: setup run reproduce test bench clean
 
 setup: $(STAMP)
 
@@ -25,8 +25,15 @@ $(STAMP): $(REQ_STAMP) setup.py setup.cfg package.xml $(SOURCES)
 	@rm -rf build drillstring.egg-info
 	@touch $@
 
+# The main job: the Fig. 12 closed loop as ROS 2 processes (plant, PID, recorder,
+# Rerun bridge) in lockstep; a new folder per run, so no run overwrites another.
 run: setup
-	$(BIN)/drillstring reproduce --out $(OUT)
+	@run=$(OUT)/fig12-$$(date +%Y%m%d-%H%M%S); mkdir -p $$run && \
+	$(BIN)/drillstring run fig12 --record $$run/bag --rerun $$run/fig12.rrd
+
+# The paper's reproduction: every case of sections 3-4, report.md and figures.
+reproduce: setup
+	$(BIN)/drillstring reproduce --out $(OUT)/reproduction
 
 test: setup
 	$(BIN)/python -m pytest -q test
