@@ -94,9 +94,27 @@ class PID:
     180.0
     """
 
+    #: The command depends on the measured ω_r and ω_b only: loops such as
+    #: :func:`~drillstring_sim.simulation.simulate` may call
+    #: ``update(t, omega_r, omega_b)`` instead of ``pid(t, y)``.
+    speeds_only = True
+
     def __init__(self, gains: PIDGains | None = None, **kwargs) -> None:
         self.gains = PIDGains.from_mapping(kwargs, base=gains) if kwargs else (gains or PIDGains())
         self.reset()
+
+    @property
+    def gains(self) -> PIDGains:
+        """The configuration in force (assigning it is :meth:`set_gains`)."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: PIDGains) -> None:
+        self._gains = gains
+        # The paper's plain form (no limits, anti-windup or filter) takes a shorter
+        # path in update() with exactly the same arithmetic.
+        self._plain = (gains.anti_windup == "none" and gains.derivative_filter_s == 0.0
+                       and gains.u_min_nm == -math.inf and gains.u_max_nm == math.inf)
 
     def reset(self) -> None:
         """Forget the integral, the filter state and the last sample."""
@@ -122,7 +140,16 @@ class PID:
 
     def update(self, t: float, omega_r: float, omega_b: float) -> float:
         """Torque command [N·m] for the sample at time ``t`` [s]."""
-        g = self.gains
+        g = self._gains
+        if self._plain:  # eq. 21 as published: the general path below without its no-op branches
+            if self._t_prev is not None and t > self._t_prev:
+                self.integral_nm += g.K_i * self._e_i_prev * (t - self._t_prev)
+            self._t_prev = t
+            self._e_i_prev = g.setpoint_rad_s - omega_r
+            self.output_nm = u = g.K_p * (g.setpoint_rad_s - omega_b) + self.integral_nm + g.K_d * (omega_r - omega_b)
+            self._sat_prev = u - u  # u_sat − u = 0 (NaN for a non-finite u), as below
+            self.saturated = u != u  # False (True for NaN), as below
+            return u
         if self._t_prev is not None:
             dt = t - self._t_prev
             if dt > 0.0:

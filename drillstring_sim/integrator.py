@@ -20,10 +20,12 @@ The Karnopp band ``D_v`` is the zero-velocity tolerance: a state whose bit
 speed is below it is "at rest" when a phase is classified (at start or when
 the state is set from outside).
 
-:class:`Stepper` builds the right-hand side of each phase once for a
-parameter set; :func:`advance` uses a cached one, and tight loops (the
-offline :func:`~drillstring_sim.simulation.simulate`) call
-:meth:`Stepper.step` on the unpacked state.
+:class:`Stepper` builds the RK4 step of each phase once for a parameter
+set; :func:`advance` uses a cached one, and tight loops (the offline
+:func:`~drillstring_sim.simulation.simulate`) call :meth:`Stepper.step` on
+the unpacked state.  The hot phase of torque-driven runs, slip, has its RK4
+step written out in one function (:func:`_slip_rk4_torque`, the same
+arithmetic as :func:`_rk4` on its accelerations, without the four calls).
 """
 
 from __future__ import annotations
@@ -96,11 +98,61 @@ def _rk4(accelerations, x, h, u):
             x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3))
 
 
-def _locate(rhs, x, h, u, g, g_start, g_end):
-    """Event in (0, h]: returns (tau, state) with the state on the post-event side."""
+def _slip_rk4_torque(p: PlantParameters, direction: float):
+    """``rk4(x, h, u)``: :func:`_rk4` of the torque-driven slip phase in ``direction``, fused.
+
+    The accelerations of :func:`~drillstring_sim.model.make_phase_accelerations`
+    (eq. 1 with the Stribeck friction of eq. 3) are written out at each of
+    the four stages, in the same operation order, so the result is
+    bit-identical to ``_rk4(make_phase_accelerations(p, "torque", False,
+    direction), x, h, u)`` (a test checks it) at about two thirds of the cost.
+    """
+    c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
+    inv_Jr, inv_Jb = 1.0 / p.J_r, 1.0 / p.J_b
+    RW = p.R_b * p.W_ob
+    s_cb = direction * RW * p.mu_cb
+    s_db = direction * RW * (p.mu_sb - p.mu_cb)
+    neg_decay = -(direction * p.gamma / p.v_f)
+    exp = math.exp
+
+    def rk4(x, h, u):
+        x0, x1, x2, x3 = x
+        hh = 0.5 * h
+        # stage 1 at x; t_s is the string torque c·(ω_r − ω_b) + k·(θ_r − θ_b)
+        t_s = c * (x1 - x3) + k * (x0 - x2)
+        a1 = (u - t_s - c_r * x1) * inv_Jr
+        a3 = (t_s - c_b * x3 - s_cb - s_db * exp(neg_decay * x3)) * inv_Jb
+        b0, b2 = x1 + hh * a1, x3 + hh * a3
+        # stage 2 at (x0 + hh·x1, b0, x2 + hh·x3, b2)
+        t_s = c * (b0 - b2) + k * ((x0 + hh * x1) - (x2 + hh * x3))
+        b1 = (u - t_s - c_r * b0) * inv_Jr
+        b3 = (t_s - c_b * b2 - s_cb - s_db * exp(neg_decay * b2)) * inv_Jb
+        c0, c2 = x1 + hh * b1, x3 + hh * b3
+        # stage 3 at (x0 + hh·b0, c0, x2 + hh·b2, c2)
+        t_s = c * (c0 - c2) + k * ((x0 + hh * b0) - (x2 + hh * b2))
+        c1 = (u - t_s - c_r * c0) * inv_Jr
+        c3 = (t_s - c_b * c2 - s_cb - s_db * exp(neg_decay * c2)) * inv_Jb
+        d0, d2 = x1 + h * c1, x3 + h * c3
+        # stage 4 at (x0 + h·c0, d0, x2 + h·c2, d2)
+        t_s = c * (d0 - d2) + k * ((x0 + h * c0) - (x2 + h * c2))
+        d1 = (u - t_s - c_r * d0) * inv_Jr
+        d3 = (t_s - c_b * d2 - s_cb - s_db * exp(neg_decay * d2)) * inv_Jb
+        h6 = h / 6.0
+        return (x0 + h6 * (x1 + 2.0 * (b0 + c0) + d0),
+                x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+                x2 + h6 * (x3 + 2.0 * (b2 + c2) + d2),
+                x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3))
+    return rk4
+
+
+def _locate(rk4, x, h, u, g, g_start, g_end):
+    """Event in (0, h]: returns (tau, state) with the state on the post-event side.
+
+    ``rk4(x, h, u)`` is the phase's RK4 step.
+    """
     lo, hi = 0.0, h
     g_lo, g_hi = g_start, g_end
-    x_hi = _rk4(rhs, x, h, u)
+    x_hi = rk4(x, h, u)
     side = 0
     while hi - lo > _TIME_TOL:
         if g_lo == g_hi:
@@ -108,7 +160,7 @@ def _locate(rhs, x, h, u, g, g_start, g_end):
         tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
         if not lo < tau < hi:
             tau = 0.5 * (lo + hi)
-        x_tau = _rk4(rhs, x, tau, u)
+        x_tau = rk4(x, tau, u)
         g_tau = g(x_tau)
         if g_tau < 0.0:
             hi, g_hi, x_hi = tau, g_tau, x_tau
@@ -129,7 +181,7 @@ def _locate(rhs, x, h, u, g, g_start, g_end):
 class Stepper:
     """:func:`advance` bound to one parameter set, drive mode and sub-step bound.
 
-    The right-hand side and the event function of each phase (stick, slip
+    The RK4 step and the event function of each phase (stick, slip
     forwards, slip backwards) are built once here, so a loop over many
     control periods pays only for the RK4 steps themselves.
     """
@@ -155,10 +207,15 @@ class Stepper:
         def g_backward(y):  # > 0 while slipping backwards
             return -y[3]
 
-        # (accelerations, event function) of each phase
-        self._stick = (make_phase_accelerations(p, drive_mode, True, 1.0), g_stick)
-        self._forward = (make_phase_accelerations(p, drive_mode, False, 1.0), g_forward)
-        self._backward = (make_phase_accelerations(p, drive_mode, False, -1.0), g_backward)
+        def rk4_of(stuck, direction):  # rk4(x, h, u) of one phase
+            if drive_mode == "torque" and not stuck:
+                return _slip_rk4_torque(p, direction)
+            return functools.partial(_rk4, make_phase_accelerations(p, drive_mode, stuck, direction))
+
+        # (RK4 step, event function) of each phase
+        self._stick = (rk4_of(True, 1.0), g_stick)
+        self._forward = (rk4_of(False, 1.0), g_forward)
+        self._backward = (rk4_of(False, -1.0), g_backward)
 
     def _phase(self, stuck: bool, direction: float):
         if stuck:
@@ -189,9 +246,9 @@ class Stepper:
         _, n_sub, h_nom = sub
         if self.velocity_drive:
             x = (x[0], float(u), x[2], x[3])
-        rhs, g = self._stick if stuck else (self._forward if direction > 0.0 else self._backward)
+        rk4, g = self._stick if stuck else (self._forward if direction > 0.0 else self._backward)
         if n_sub == 1:  # the common case: one RK4 step, no event (same arithmetic as the loop below)
-            x_new = _rk4(rhs, x, dt, u)
+            x_new = rk4(x, dt, u)
             if g(x_new) >= 0.0:
                 return t + dt, x_new, stuck, direction, []
         events = []
@@ -200,7 +257,7 @@ class Stepper:
         g_now = None  # event function at x, evaluated only when an event needs locating
         while remaining > 1e-15:
             h = h_nom if remaining > h_nom * (1 + 1e-9) else remaining
-            x_new = _rk4(rhs, x, h, u)
+            x_new = rk4(x, h, u)
             g_new = g(x_new)
             if g_new >= 0.0:
                 x, g_now = x_new, g_new
@@ -210,7 +267,7 @@ class Stepper:
                 raise FloatingPointError(
                     f"more than {_MAX_EVENTS_PER_STEP} phase changes in one step at t={t_end - remaining:.6f} s"
                 )
-            tau, x = _locate(rhs, x, h, u, g, g(x) if g_now is None else g_now, g_new)
+            tau, x = _locate(rk4, x, h, u, g, g(x) if g_now is None else g_now, g_new)
             remaining -= tau
             t_ev = t_end - remaining
             tr, wr, tb, _ = x
@@ -228,7 +285,7 @@ class Stepper:
                 else:
                     direction = -direction
                     events.append((t_ev, REVERSAL))
-            rhs, g = self._phase(stuck, direction)
+            rk4, g = self._phase(stuck, direction)
             g_now = g(x)
         return t_end, x, stuck, direction, events
 

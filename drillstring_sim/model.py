@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from drillstring_sim.parameters import PlantParameters
 
 DRIVE_MODES = ("torque", "velocity")
@@ -141,6 +143,30 @@ def make_outputs(p: PlantParameters, drive_mode: str):
         T_m = u if torque else t_s + c_r * wr
         return new(PlantOutputs, (t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck))
     return out
+
+
+def output_columns(p: PlantParameters, drive_mode: str, x, stuck, direction, u) -> dict:
+    """:func:`make_outputs` for many instants at once: the derived columns as numpy arrays.
+
+    ``x`` is an ``(n, 4)`` array of states, ``stuck``, ``direction`` and ``u``
+    are length-``n`` arrays (or scalars).  Returns ``{"alpha_b", "T_m",
+    "T_eb", "T_fb"}`` computed with the same operation order as
+    :func:`make_outputs` (values agree to the last bit, up to numpy's
+    ``exp`` versus ``math.exp``).
+    """
+    c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
+    inv_Jb = 1.0 / p.J_b
+    RW = p.R_b * p.W_ob
+    mu_cb, d_mu, decay = p.mu_cb, p.mu_sb - p.mu_cb, p.gamma / p.v_f
+    tr, wr, tb, wb = np.asarray(x, dtype=float).T
+    stuck = np.asarray(stuck, dtype=bool)
+    t_s = c * (wr - wb) + k * (tr - tb)
+    T_eb = t_s - c_b * wb
+    slip_friction = direction * RW * (mu_cb + d_mu * np.exp(-decay * direction * wb))
+    T_fb = np.where(stuck, T_eb, slip_friction)
+    alpha_b = np.where(stuck, 0.0, (T_eb - slip_friction) * inv_Jb)
+    T_m = np.broadcast_to(np.asarray(u, dtype=float), T_eb.shape) if drive_mode == "torque" else t_s + c_r * wr
+    return {"alpha_b": alpha_b, "T_m": np.array(T_m, dtype=float), "T_eb": T_eb, "T_fb": T_fb}
 
 
 def outputs(t: float, x: tuple[float, float, float, float], stuck: bool, direction: float,

@@ -19,7 +19,7 @@ import numpy as np
 
 from drillstring_sim.errors import ParameterError
 from drillstring_sim.integrator import Stepper, classify
-from drillstring_sim.model import DRIVE_MODES, PlantOutputs, make_outputs
+from drillstring_sim.model import DRIVE_MODES, PlantOutputs, make_outputs, output_columns
 from drillstring_sim.parameters import PlantParameters
 
 COLUMNS = ("t", "theta_r", "omega_r", "theta_b", "omega_b", "alpha_b", "T_m", "T_eb", "T_fb", "stuck")
@@ -93,27 +93,39 @@ def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "t
     t_state, x, stuck, direction = state.t, state.x, state.stuck, state.direction
     step = Stepper(params, drive_mode, max_step).step
     measure = make_outputs(params, drive_mode)
+    # A controller that needs only the measured speeds says so with speeds_only
+    # (the PID does): its update(t, ω_r, ω_b) is called, no PlantOutputs built.
+    from_speeds = controller.update if getattr(controller, "speeds_only", False) else None
     isfinite = math.isfinite
-    rows = []
+    # The loop keeps only what it cannot recompute: the state and the input in
+    # force at each instant, and where each phase run starts; the derived
+    # outputs are computed for all instants at once afterwards.
+    states, inputs = [x], [u]
+    phase_runs = [(0, stuck, direction)]  # (first instant, stuck, direction)
     events = []
-    append = rows.append
-    for i in range(n + 1):
-        t = i * dt
-        y = measure(t, x, stuck, direction, u)
-        append(y)
-        if i == n:
-            break
-        if controller is not None:
-            u = float(controller(t, y))
+    for i in range(n):
+        if controller is not None:  # the outputs at t = i·dt, the command held over the period
+            t = i * dt
+            if from_speeds is not None:
+                u = from_speeds(t, x[1], x[3])
+            else:
+                u = float(controller(t, measure(t, x, stuck, direction, u)))
             if not isfinite(u):
                 raise FloatingPointError(f"controller returned {u!r} at t={t:.6f} s")
         t_state, x, stuck, direction, ev = step(t_state, x, stuck, direction, u, dt)
         if ev:
             events.extend(ev)
+            phase_runs.append((i + 1, stuck, direction))
         if not isfinite(x[0] + x[1] + x[2] + x[3]):  # a NaN or inf anywhere makes the sum non-finite
             raise FloatingPointError(f"state became non-finite at t={(i + 1) * dt:.6f} s: {x}")
-    data = np.fromiter(itertools.chain.from_iterable(rows), dtype=float,
-                       count=len(rows) * len(COLUMNS)).reshape(len(rows), len(COLUMNS)).T
-    cols = {c: data[j] for j, c in enumerate(COLUMNS)}
-    cols["stuck"] = cols["stuck"].astype(bool)
+        states.append(x)
+        inputs.append(u)
+    x_all = np.fromiter(itertools.chain.from_iterable(states), dtype=float, count=4 * (n + 1)).reshape(n + 1, 4)
+    starts = [r[0] for r in phase_runs] + [n + 1]
+    lengths = np.diff(starts)
+    stuck_all = np.repeat([r[1] for r in phase_runs], lengths)
+    direction_all = np.repeat([r[2] for r in phase_runs], lengths)
+    cols = {"t": np.arange(n + 1) * dt, "theta_r": x_all[:, 0], "omega_r": x_all[:, 1],
+            "theta_b": x_all[:, 2], "omega_b": x_all[:, 3], "stuck": stuck_all}
+    cols.update(output_columns(params, drive_mode, x_all, stuck_all, direction_all, np.array(inputs, dtype=float)))
     return SimulationResult(**cols, events=events, params=params)
