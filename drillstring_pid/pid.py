@@ -142,8 +142,9 @@ class PID:
         """Torque command [N·m] for the sample at time ``t`` [s]."""
         g = self._gains
         if self._plain:  # eq. 21 as published: the general path below without its no-op branches
-            if self._t_prev is not None and t > self._t_prev:
-                self.integral_nm += g.K_i * self._e_i_prev * (t - self._t_prev)
+            t_prev = self._t_prev
+            if t_prev is not None and t > t_prev:
+                self.integral_nm += g.K_i * self._e_i_prev * (t - t_prev)
             self._t_prev = t
             self._e_i_prev = g.setpoint_rad_s - omega_r
             self.output_nm = u = g.K_p * (g.setpoint_rad_s - omega_b) + self.integral_nm + g.K_d * (omega_r - omega_b)

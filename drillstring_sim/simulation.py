@@ -76,8 +76,11 @@ def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "t
     Open loop: ``command`` is the constant motor torque [N·m] (torque mode) or
     turntable velocity [rad/s] (velocity mode).  Closed loop: ``controller``
     is called once per period with the outputs at the start of the period and
-    its result is held for the period (zero-order hold).  ``max_step`` bounds
-    the RK4 sub-step (default ``dt``).
+    its result is held for the period (zero-order hold); a controller with a
+    true ``speeds_only`` attribute (:class:`~drillstring_pid.pid.PID`) is
+    called as ``controller.update(t, omega_r, omega_b)`` instead, with the
+    same result and no :class:`PlantOutputs` built per period.  ``max_step``
+    bounds the RK4 sub-step (default ``dt``).
     """
     if drive_mode not in DRIVE_MODES:
         raise ParameterError(f"drive_mode={drive_mode!r}: expected one of {', '.join(DRIVE_MODES)}")
@@ -93,8 +96,6 @@ def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "t
     t_state, x, stuck, direction = state.t, state.x, state.stuck, state.direction
     step = Stepper(params, drive_mode, max_step).step
     measure = make_outputs(params, drive_mode)
-    # A controller that needs only the measured speeds says so with speeds_only
-    # (the PID does): its update(t, ω_r, ω_b) is called, no PlantOutputs built.
     from_speeds = controller.update if getattr(controller, "speeds_only", False) else None
     isfinite = math.isfinite
     # The loop keeps only what it cannot recompute: the state and the input in
