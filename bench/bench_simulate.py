@@ -3,7 +3,7 @@
 
 (a) ``drillstring simulate fig12 --duration 1500`` as a subprocess (CLI start-up
     included) against real time: target ≥ 1000× on one core (CPU seconds of
-    the process; wall-clock is printed too).
+    the process, all its threads: user + system; wall-clock is printed too).
 (b) A plain-Python explicit-Euler loop of the same case (PID at the case's
     100 Hz with zero-order hold, Euler step 5e-4 s, friction law of eq. 3 with
     the D_v band) over the same 1500 s, timed in-process: target, the CLI is
