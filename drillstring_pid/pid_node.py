@@ -74,6 +74,7 @@ def build_node():
     from std_msgs.msg import Float64
 
     reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
     class PIDNode(Node):
         def __init__(self) -> None:
@@ -100,7 +101,9 @@ def build_node():
             self.pid = PID(gains)
             self._SetParametersResult = SetParametersResult
             self.add_on_set_parameters_callback(self._on_set_parameters)
-            self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, reliable)
+            # deep keep-last: never blocks the answer (a keep-all writer would stall the loop behind a slow
+            # recorder), yet a recorder may lag 10000 commands and lose none
+            self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, deep)
             self.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, reliable)
             self.msg = Float64()
             self.index: tuple[int, int] | None = None
@@ -146,7 +149,7 @@ def build_node():
             return self._SetParametersResult(successful=True)
 
         def _watch(self) -> None:
-            if (not self.frozen and self.wall_last is not None
+            if (not self.frozen and self.wall_last is not None and self.t_last  # (t = 0: plant not started yet)
                     and time.monotonic() - self.wall_last > self.state_timeout_s):
                 self.frozen = True
                 self.get_logger().warning(
@@ -244,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         if node is not None:
+            from rclpy.duration import Duration
+
+            node.pub.wait_for_all_acked(Duration(seconds=4))  # a recorder behind gets the last commands
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

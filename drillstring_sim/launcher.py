@@ -33,9 +33,10 @@ from drillstring_sim.cases import case_names, load_case, parse_set
 from drillstring_sim.errors import ConfigError, DrillstringError, ParameterError
 
 CLOCKS = ("lockstep", "realtime")
-STOP_TIMEOUT_S = 5.0  # per signal when stopping a child
+STOP_TIMEOUT_S = 8.0  # per signal when stopping a child (the nodes wait up to 4 s for acknowledgements)
 WRITER_STOP_TIMEOUT_S = 20.0  # recorder / bridge: time to finish their files per signal
 CONNECT_TIMEOUT_S = 30.0
+LOCKSTEP_RECORD_TIMEOUT_S = 3.0  # command_timeout_s in lockstep while recording (unless --set)
 STALL_TIMEOUT_S = 30.0  # no new state for this long: give up
 
 
@@ -234,6 +235,16 @@ class Monitor:
                 self.diagnostics = {kv.key: kv.value for kv in s.values}
                 self.diag_message = s.message
 
+    def missing_subscriptions(self, need: dict[str, tuple[str, ...]]) -> list[tuple[str, str]]:
+        """(node, topic) pairs of ``need`` (node name -> topics) not yet in the ROS graph."""
+        missing = []
+        for node, topics in need.items():
+            for topic in topics:
+                names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+                if node not in names:
+                    missing.append((node, topic))
+        return missing
+
     def count_subscribers(self, topic: str) -> int:
         return self.node.count_subscribers(topic)
 
@@ -269,6 +280,20 @@ class Monitor:
         self.thread.join(timeout=5.0)
         self.node.destroy_node()
         self.context.try_shutdown()
+
+
+def expected_subscriptions(children: list[str]) -> dict[str, tuple[str, ...]]:
+    """Node name -> topics it must have subscribed before the plant starts (so nothing is missed)."""
+    need = {"run_monitor": (ifc.JOINT_STATES,)}
+    with_pid = "pid" in children
+    if with_pid:
+        need[ifc.PID_NODE] = (ifc.JOINT_STATES,)
+    if "recorder" in children:
+        need["recorder"] = (ifc.JOINT_STATES, ifc.STUCK, ifc.CLOCK, *ifc.QUANTITY_TOPICS.values(),
+                            *((ifc.TORQUE_CMD,) if with_pid else ()))
+    if "rerun_bridge" in children:
+        need["rerun_bridge"] = (ifc.JOINT_STATES, *((ifc.TORQUE_CMD,) if with_pid else ()))
+    return need
 
 
 def _check_writer(name: str, module: str, flag: str) -> str:
@@ -315,6 +340,8 @@ def plan(args) -> dict:
         raise ConfigError(f"--record {args.record!r}: already exists (choose a new directory)")
     if args.rerun and not args.rerun.endswith(".rrd"):
         raise ParameterError(f"--rerun {args.rerun!r}: expected a FILE.rrd path")
+    if args.rerun and os.path.exists(args.rerun):
+        raise ConfigError(f"--rerun {args.rerun!r}: already exists (choose a new file)")
     if args.rerun and not os.path.isdir(os.path.dirname(os.path.abspath(args.rerun))):
         raise ConfigError(f"--rerun {args.rerun!r}: directory {os.path.dirname(args.rerun) or '.'!r} does not exist")
     plant_exe = find_executable("plant_node")
@@ -323,6 +350,10 @@ def plan(args) -> dict:
     plant_params = {**overrides.get("plant", {}), **node_only, "clock_mode": clock, "start_paused": True,
                     "pause_at_s": duration}
     plant_params.setdefault("expect_controller", controller != "none")
+    if clock == "lockstep" and (args.record or args.rerun) and "command_timeout_s" not in overrides.get("plant", {}):
+        # a recorder or bridge that falls behind holds the keep-all joint_states back for a moment on a
+        # loaded machine: do not take that for a dead controller
+        plant_params["command_timeout_s"] = max(case.settings.command_timeout_s, LOCKSTEP_RECORD_TIMEOUT_S)
     procs = []
     if args.record:
         procs.append(("recorder", [_check_writer("recorder", "drillstring_sim.recorder_node", "--record"),
@@ -335,7 +366,10 @@ def plan(args) -> dict:
         pid_exe = find_executable("pid_node")
         if pid_exe is None:
             raise RunError("pid_node executable not found (run `make setup`)")
-        procs.append(("pid", _node_argv(pid_exe, case.path, {**overrides.get("pid", {}), **pid_node_only}), False))
+        pid_params = {**overrides.get("pid", {}), **pid_node_only}
+        if "command_timeout_s" in plant_params:  # recording in lockstep: the same patience for stalls
+            pid_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
+        procs.append(("pid", _node_argv(pid_exe, case.path, pid_params), False))
     return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs}
 
 
@@ -403,8 +437,8 @@ def main(argv: list[str]) -> int:
                                   WRITER_STOP_TIMEOUT_S if writer else STOP_TIMEOUT_S))
         by_name = {c.name: c for c in children}
         plant = by_name["plant"]
-        # connect: every subscriber of joint_states present, then resume the plant
-        need_subs = 1 + sum(1 for c in children if c.name != "plant")
+        # connect: every process subscribed to what it needs, then resume the plant
+        need = expected_subscriptions([c.name for c in children])
         deadline = time.monotonic() + CONNECT_TIMEOUT_S
         while True:
             dead = [c for c in children if c.poll() is not None]
@@ -414,12 +448,12 @@ def main(argv: list[str]) -> int:
                 raise RunError(f"{c.name} {c.how()} at start" + (f": {msg}" if msg else ""))
             if interrupted:
                 raise KeyboardInterrupt
-            if monitor.count_subscribers(ifc.JOINT_STATES) >= need_subs:
+            missing = monitor.missing_subscriptions(need)
+            if not missing:
                 break
             if time.monotonic() > deadline:
                 raise RunError(f"processes did not connect within {CONNECT_TIMEOUT_S:g} s "
-                               f"({monitor.count_subscribers(ifc.JOINT_STATES)} of {need_subs} subscribers "
-                               f"of {ifc.JOINT_STATES})")
+                               f"({missing[0][0]} has not subscribed {missing[0][1]})")
             time.sleep(0.05)
         time.sleep(0.3)  # let the last matches complete
         ok, message = monitor.call_trigger(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", 10.0)

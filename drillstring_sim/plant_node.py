@@ -84,9 +84,10 @@ NODE_PARAMETERS = {
 }
 EXECUTORS = ("events", "single_threaded")
 START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode")  # clock_mode: sets the QoS
+ACK_TIMEOUT_S = 4.0  # at shutdown: wait this long for subscribers to acknowledge what was published [s]
 SYNC_REPUBLISH_S = 0.1  # lockstep handshake: re-publish the waiting state this often [s]
 SYNC_GRACE_S = 0.2  # lockstep handshake: drain answers to duplicates this long [s]
-STREAM_DEPTH = 10000  # realtime: history of the per-period topics (10 s at 1 kHz)
+STREAM_DEPTH = 10000  # history of the per-period topics (10 s at 1 kHz)
 JITTER_BIN_S = 10e-6
 JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
 
@@ -206,9 +207,6 @@ def build_node():
     # full-rate streams keep a deep history: a recorder may lag by this many samples and lose none.
     deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-    # lockstep: keep-all, so a subscriber that cannot keep up slows the loop down instead of losing states
-    keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
 
     class PlantNode(Node):
         def __init__(self) -> None:
@@ -253,12 +251,16 @@ def build_node():
             self.cmd_seq_at_pub = 0
             self._rebase = True
 
-            streams = keep_all if self.settings.clock_mode == "lockstep" else deep
-            self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
-            self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
+            # lockstep: keep-all joint_states, so a subscriber that cannot keep up (a recorder) slows the loop
+            # down instead of losing states; the other streams never block the loop (deep keep-last)
+            keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.VOLATILE)
+            self.pub_joints = self.create_publisher(
+                JointState, ifc.JOINT_STATES, keep_all if self.settings.clock_mode == "lockstep" else deep)
+            self.pub_quantities = {name: self.create_publisher(Float64, topic, deep)
                                    for name, topic in ifc.QUANTITY_TOPICS.items()}
-            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
-            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
+            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, deep)
+            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, deep)
             self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, reliable)
             self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
                                      reliable)
@@ -518,6 +520,20 @@ def build_node():
                 self.paused, self.pending_steps = True, 0
                 self.get_logger().info(f"paused at t={t_new:.6f} s (pause_at_s={self.pause_at_s:g})")
 
+        def flush(self, timeout_s: float) -> bool:
+            """Wait until reliable subscribers (a recorder behind) acknowledged everything published."""
+            from rclpy.duration import Duration
+
+            deadline = time.monotonic() + timeout_s
+            pubs = [self.pub_joints, self.pub_stuck, self.pub_clock, self.pub_diag, *self.pub_quantities.values()]
+            for pub in pubs:
+                left = deadline - time.monotonic()
+                if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                    self.get_logger().warning(f"{pub.topic_name}: not every subscriber acknowledged the last "
+                                              f"messages within {timeout_s:g} s")
+                    return False
+            return True
+
         def publish_diagnostics(self) -> None:
             DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
             now = time.monotonic()
@@ -739,6 +755,7 @@ def main(argv: list[str] | None = None) -> int:
             node.get_logger().info(
                 f"stopped at t={node.t:.6f} s after {node.steps_total} steps "
                 f"(late {node.late_steps}, rejected commands {node.rejected}, clamped {node.clamped})")
+            node.flush(ACK_TIMEOUT_S)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

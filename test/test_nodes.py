@@ -240,10 +240,11 @@ def test_realtime_mode_paces_and_reports_diagnostics(tmp_path):
             t_wall0, t_sim0 = time.monotonic(), listener.last_t()
             wait_for(lambda: listener.last_t() >= t_sim0 + 2.0, 10.0, what="2 s simulated")
             wall = time.monotonic() - t_wall0
+            with listener.lock:
+                d = listener.diagnostics[-1]  # while the PID still runs
     finally:
         listener.close()
     assert 0.7 < 2.0 / wall < 1.3, f"realtime pacing: 2 s simulated in {wall:.2f} s"
-    d = listener.diagnostics[-1]
     for key in ("late_steps", "step_jitter_p99_ms", "achieved_real_time_factor", "command_age_s",
                 "rejected_commands", "command_round_trip_p50_ms"):
         assert key in d
