@@ -115,8 +115,12 @@ def test_record_and_rerun_outputs(tmp_path):
     info = read_metadata(bag)
     counts = {t["topic_metadata"]["name"]: t["message_count"]
               for t in info["topics_with_message_count"]}
-    # every state from t=0 to 5 s (the lockstep handshake may re-publish t=0)
-    assert counts["/drillstring/joint_states"] >= 501
+    # every state from t=0 to 5 s on every stream (the lockstep handshake may re-publish t=0), every command
+    from drillstring_sim import interfaces as ifc
+
+    for topic in (ifc.JOINT_STATES, ifc.STUCK, ifc.CLOCK, *ifc.QUANTITY_TOPICS.values()):
+        assert counts[topic] >= 501, (topic, counts)
+    assert counts[ifc.TORQUE_CMD] >= 500
     assert rrd.stat().st_size > 0
 
 
