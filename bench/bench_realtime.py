@@ -194,6 +194,35 @@ def lockstep(rate_hz: float, sim_s: float, executor: str, extra: tuple[str, ...]
     return sim_s / (t_end - t_start)
 
 
+def timer_baseline(seconds: float, executor: str) -> dict:
+    """Lateness of a plain rclpy 1 kHz timer callback (what a timer-driven plant loop would get)."""
+    code = f"""
+import time, rclpy
+from rclpy.node import Node
+rclpy.init()
+node = Node("bench_timer")
+if {executor!r} == "events":
+    from rclpy.experimental import EventsExecutor
+    ex = EventsExecutor()
+else:
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor()
+ex.add_node(node)
+starts = []
+node.create_timer(0.001, lambda: starts.append(time.monotonic()))
+t0 = time.monotonic()
+while time.monotonic() - t0 < {seconds}:
+    ex.spin_once(timeout_sec=0.1)
+late = sorted(max(0.0, (b - a) - 0.001) for a, b in zip(starts, starts[1:]))
+n = len(late)
+print(late[n // 2] * 1e3, late[int(n * 0.99)] * 1e3, late[-1] * 1e3, 100.0 * sum(x > 0.001 for x in late) / n, n)
+"""
+    out = subprocess.run([sys.executable, "-c", code], env=env_for_run(), capture_output=True, text=True,
+                         timeout=seconds + 60).stdout.split()
+    p50, p99, mx, late, n = map(float, out)
+    return {"p50": p50, "p99": p99, "max": mx, "late_pct": late, "n": n}
+
+
 def priority_allowed() -> bool:
     try:
         pid = os.fork()
@@ -234,6 +263,12 @@ def main(argv=None) -> int:
         print(f"  {name:<28} {r['jitter_p50_ms']:7.3f} {r['jitter_p99_ms']:7.3f} {r['jitter_max_ms']:7.2f} "
               f"{r['late_pct']:7.3f} {r['rtt_p50_ms']:8.3f} {r['rtt_p99_ms']:8.3f} {r['on_time_pct']:9.2f} "
               f"{r['cpu_plant_pct']:8.1f}% {r['cpu_pid_pct']:7.1f}%", flush=True)
+    print(f"\nbaseline: a plain rclpy timer at 1 kHz (interval beyond 1 ms), {seconds:g} s, no ROS traffic")
+    for executor in ("events", "single_threaded"):
+        r = timer_baseline(seconds, executor)
+        print(f"  {executor:<16} p50 {r['p50']:.3f} ms  p99 {r['p99']:.3f} ms  max {r['max']:.2f} ms  "
+              f"intervals > 2 ms: {r['late_pct']:.3f} %  ({r['n']:.0f} callbacks, {r['n'] / seconds:.0f}/s)",
+              flush=True)
     print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
