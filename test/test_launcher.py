@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import os
 import re
 import signal
@@ -16,12 +15,11 @@ from drillstring_sim.cases import load_case
 from drillstring_sim.offline import case_metrics, simulate_case
 from rosutil import Processes, executable, ros_env, wait_for
 
-_ids = itertools.count()
 
 
 def run_env() -> dict[str, str]:
-    """A domain id in 101..199, apart from the 1..100 other suites use in parallel."""
-    return ros_env(domain_id=101 + (os.getpid() * 11 + 50 + next(_ids) * 17) % 99)
+    """A domain id no concurrent run holds (rosutil's lock-file allocator)."""
+    return ros_env()
 
 
 def drillstring(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 import subprocess
@@ -19,12 +18,11 @@ from drillstring_sim.offline import simulate_case
 from rosutil import REPO, Processes, executable, ros_env, wait_for
 
 FIG12 = str(REPO / "config" / "fig12.yaml")
-_ids = itertools.count()
 
 
 def node_env() -> dict[str, str]:
-    """ros_env with a domain id in 101..199: apart from the 1..100 other suites draw from in parallel."""
-    return ros_env(domain_id=101 + (os.getpid() * 7 + next(_ids) * 13) % 99)
+    """ros_env with a domain id no concurrent run holds (rosutil's lock-file allocator)."""
+    return ros_env()
 
 
 class Listener:
