@@ -111,6 +111,7 @@ def build_node():
             self.wall_last: float | None = None
             self.frozen = False
             self.dt_last = math.inf
+            self.answered = False  # self.msg holds the answer to the state at t_last
             self.bad_states = 0
             self.create_timer(0.1, self._watch, clock=self._wall_clock())
             self.get_logger().info(
@@ -190,11 +191,17 @@ def build_node():
                 self.get_logger().info(f"joint_states back at t={t:.6f} s after a {gap:.6f} s gap: "
                                        f"integrator resumes from {self.pid.integral_nm:g} N·m")
             self.frozen = False
+            repeated = t == self.t_last and self.answered
             if self.t_last is not None and t > self.t_last:
                 self.dt_last = t - self.t_last
             self.t_last = t
             self.wall_last = time.monotonic()
+            if repeated:
+                # the plant re-sent a state (lockstep, late answer): the same answer again, nothing integrated
+                self.pub.publish(self.msg)
+                return
             self.msg.data = self.pid.update(t, w_r, w_b)
+            self.answered = True
             self.pub.publish(self.msg)
 
     PIDNode._names = ()

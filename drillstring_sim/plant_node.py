@@ -81,12 +81,16 @@ NODE_PARAMETERS = {
     "executor": ("events", "rclpy executor of the loop: events (faster) | single_threaded"),
     "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; needs "
                              "CAP_SYS_NICE)"),
+    "lockstep_give_up_s": (10.0, "lockstep: wall-clock silence of the controller after which the plant stops "
+                                 "waiting and applies command_fallback at real-time pace [s] (a shorter silence "
+                                 "only delays the step; no publisher on the command topic: at once)"),
 }
 EXECUTORS = ("events", "single_threaded")
 START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode")  # clock_mode: sets the QoS
 ACK_TIMEOUT_S = 4.0  # at shutdown: wait this long for subscribers to acknowledge what was published [s]
 SYNC_REPUBLISH_S = 0.1  # lockstep handshake: re-publish the waiting state this often [s]
 SYNC_GRACE_S = 0.2  # lockstep handshake: drain answers to duplicates this long [s]
+RESEND_AFTER_S = 0.1  # lockstep: re-send the waiting state when its answer is this late, and this often [s]
 STREAM_DEPTH = 10000  # history of the per-period topics (10 s at 1 kHz)
 JITTER_BIN_S = 10e-6
 JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
@@ -137,6 +141,10 @@ def validate_node_parameters(values: dict) -> dict:
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
             raise ParameterError(f"parameter {name}={x!r}: expected a number > 0 Hz")
         v[name] = float(x)
+    x = v["lockstep_give_up_s"]
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+        raise ParameterError(f"parameter lockstep_give_up_s={x!r}: expected a number > 0 s")
+    v["lockstep_give_up_s"] = float(x)
     x = v["pause_at_s"]
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x >= 0):
         raise ParameterError(f"parameter pause_at_s={x!r}: expected a number >= 0 s (0: never)")
@@ -250,6 +258,14 @@ def build_node():
             self.sync_until: float | None = None
             self.cmd_seq_at_pub = 0
             self._rebase = True
+            # lockstep, late answer: the waiting state is re-sent; every copy is answered (controllers answer
+            # each joint_states message), so the answers still due to copies of an older state are dropped
+            self.answer_late = False
+            self.copies = 0  # re-sent copies of the waiting state
+            self.discard = 0  # answers still due to copies of states already stepped past
+            self.late_answers = 0  # steps whose answer came after command_timeout_s
+            self.states_resent = 0
+            self.duplicate_answers = 0
 
             # lockstep: keep-all joint_states, so a subscriber that cannot keep up (a recorder) slows the loop
             # down instead of losing states; the other streams never block the loop (deep keep-last)
@@ -324,6 +340,7 @@ def build_node():
             self.step_periods = v["step_periods"]
             self.quantities_rate_hz = v["quantities_rate_hz"]
             self.clock_rate_hz = v["clock_rate_hz"]
+            self.lockstep_give_up_s = v["lockstep_give_up_s"]
             self._decimation(settings)
 
         def _decimation(self, settings: PlantSettings) -> None:
@@ -360,6 +377,11 @@ def build_node():
         # -- commands ---------------------------------------------------------
         def _on_command(self, value: float, kind: str) -> None:
             now = time.monotonic()
+            if self.discard and kind == self.settings.drive_mode:
+                # the answer to a re-sent copy of a state the plant already stepped past (same value)
+                self.discard -= 1
+                self.duplicate_answers += 1
+                return
             if kind == self.settings.drive_mode:
                 self.cmd_seq += 1
                 self.cmd_pub_index = self.publications
@@ -387,6 +409,10 @@ def build_node():
                     self.sync_needed = True
                     self.waiting_since = None
                     self.get_logger().info(f"commands on {self._cmd_topic()} are back: resuming")
+                elif self.answer_late:
+                    self.get_logger().info(
+                        f"lockstep: the answer to the state at t={self.t:.6f} s came after "
+                        f"{now - self.pub_wall_first:.3f} s; stepping on (no fallback applied)")
                 if self.fallback_active:
                     self.fallback_active = False
                     self.get_logger().info("command received: fallback ended")
@@ -425,6 +451,7 @@ def build_node():
             self._rebase = True
             self.waiting_since = None
             self.sync_needed, self.sync_until = True, None
+            self.answer_late, self.copies, self.discard = False, 0, 0
             self.publish_state()
             self.cmd_seq_at_pub = self.cmd_seq
             self.get_logger().info("reset to t=0 s, state at rest")
@@ -476,7 +503,7 @@ def build_node():
             m.velocity = [y.omega_r, y.omega_b]
             m.effort = [y.T_m, y.T_fb]
             # joint_states first: the controller's answer is on its way while the rest goes out
-            self.pub_wall = time.monotonic()
+            self.pub_wall = self.pub_wall_first = time.monotonic()
             self.publications += 1
             self.pub_joints.publish(m)
             if (self.publications - 1) % self.clock_every == 0:
@@ -489,6 +516,16 @@ def build_node():
                     pub.publish(f)
                 self.msg_bool.data = bool(y.stuck)
                 self.pub_stuck.publish(self.msg_bool)
+
+        def resend_state(self) -> None:
+            """Re-send the last joint_states message (same stamp, same state); the other streams are not repeated."""
+            self.pub_wall = time.monotonic()
+            self.copies += 1
+            self.states_resent += 1
+            self.pub_joints.publish(self.msg_joints)
+
+        def _command_publishers(self) -> int:
+            return self.count_publishers(self._cmd_topic())
 
         def step(self, now: float) -> None:
             s = self.settings
@@ -569,7 +606,12 @@ def build_node():
                 "rejected_commands": str(self.rejected),
                 "clamped_commands": str(self.clamped),
                 "fallback_active": str(self.fallback_active).lower(),
-                "controller_lost": str(self.controller_lost).lower(),
+                "controller_lost": str(self.controller_lost or self.answer_late).lower(),
+                "lockstep_waiting_s": (f"{now - self.waiting_since:.3f}" if self.waiting_since is not None
+                                       else "0"),
+                "late_answers": str(self.late_answers),
+                "states_resent": str(self.states_resent),
+                "duplicate_answers": str(self.duplicate_answers),
                 "theta_r_rad": repr(self.state.x[0]),
                 "omega_r_rad_s": repr(self.state.x[1]),
                 "theta_b_rad": repr(self.state.x[2]),
@@ -584,6 +626,12 @@ def build_node():
             elif self.controller_lost or self.fallback_active:
                 status.level = DiagnosticStatus.WARN
                 status.message = f"no controller: command_fallback={s.command_fallback} applied"
+            elif self.answer_late:
+                status.level = DiagnosticStatus.WARN
+                status.message = (f"lockstep: controller lost? no command on {self._cmd_topic()} for "
+                                  f"{now - self.waiting_since:.1f} s after the state at t={self.t:.6f} s; "
+                                  f"waiting (command_fallback after lockstep_give_up_s="
+                                  f"{self.lockstep_give_up_s:g} s)")
             elif self.waiting_since is not None and now - self.waiting_since > s.command_timeout_s:
                 status.level = DiagnosticStatus.WARN
                 status.message = f"lockstep: waiting for a command on {self._cmd_topic()}"
@@ -657,18 +705,42 @@ def build_node():
                         self.sync_until = None
                         self.get_logger().info(f"lockstep: controller answered after {waited:.2f} s; "
                                                f"stepping from t={self.t:.6f} s")
-                    elif self.cmd_seq == self.cmd_seq_at_pub:
-                        # wait for the answer to the state just published
-                        if waited > s.command_timeout_s:
+                    elif self.cmd_seq == self.cmd_seq_at_pub or self.discard:
+                        # wait for the answer to the state just published (answers still due to re-sent
+                        # copies of the previous state come first and are dropped)
+                        if waited > RESEND_AFTER_S and now - self.pub_wall > RESEND_AFTER_S:
+                            # no answer yet: re-send the state (a new sample also makes the middleware repair
+                            # a lost one at once instead of at its next heartbeat); the step keeps waiting
+                            gone = waited > s.command_timeout_s and self._command_publishers() == 0
+                            if not gone:
+                                self.resend_state()
+                        else:
+                            gone = False
+                        if waited > s.command_timeout_s and not self.answer_late:
+                            self.answer_late = True
+                            self.late_answers += 1
+                            self.get_logger().warning(
+                                f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the "
+                                f"state at t={self.t:.6f} s: controller lost? still waiting, re-sending the "
+                                f"state (command_fallback={s.command_fallback} after lockstep_give_up_s="
+                                f"{self.lockstep_give_up_s:g} s or when no publisher is left)")
+                        if gone or waited > self.lockstep_give_up_s:
                             self.controller_lost = True
+                            self.answer_late = False
+                            self.copies = self.discard = 0
                             self._rebase = True
                             self.get_logger().warning(
                                 f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the "
-                                f"state at t={self.t:.6f} s: controller lost, applying command_fallback="
-                                f"{s.command_fallback} at real-time pace until commands return")
+                                f"state at t={self.t:.6f} s{' and no publisher on it' if gone else ''}: "
+                                f"controller lost, applying command_fallback={s.command_fallback} at "
+                                f"real-time pace until commands return")
                             continue
-                        spin(timeout_sec=min(0.1, s.command_timeout_s - waited + 1e-3))
+                        spin(timeout_sec=0.02)
                         continue
+                    # answered: the answers to the re-sent copies of this state are still to come
+                    self.discard += max(0, self.copies - (self.cmd_seq - self.cmd_seq_at_pub - 1))
+                    self.copies = 0
+                    self.answer_late = False
                     self.waiting_since = None
                     warned_at = None
                 elif paced:
