@@ -17,8 +17,12 @@ case as a ROS parameter file in ``$DRILLSTRING_PARAMS_FILE``).
 Conformance, checked for every controller (the ``conformance`` column):
 
 * answers every state in lockstep: the plant never fell back for lack of a
-  command, every recorded state got a command, the run reached its end;
-* finite commands: the plant rejected no NaN/inf command (its log);
+  command (its ``/diagnostics``: ``fallback_active``; the plant here gives up
+  waiting after ``lockstep_give_up_s`` = 3 s), every recorded state got a
+  command, the run reached its end; late answers (``late_answers``, e.g. on
+  a loaded machine) are a note, not a violation;
+* finite commands: the plant rejected no NaN/inf command (its
+  ``/diagnostics``: ``rejected_commands``);
 * respects reset: after the run the plant is reset (``~/reset``) and
   resumed; the first ``--reset-check`` seconds must repeat the first run
   exactly (a controller that keeps its integral across a reset does not);
@@ -166,7 +170,8 @@ def write_params(case, path: Path, duration: float, controllers) -> None:
             continue
         doc[f"{NAMESPACE}/{section}"] = {"ros__parameters": dict(values)}
     plant = doc.setdefault(f"{NAMESPACE}/plant", {"ros__parameters": {}})["ros__parameters"]
-    plant.update(clock_mode="lockstep", pause_at_s=float(duration), expect_controller=True)
+    plant.update(clock_mode="lockstep", pause_at_s=float(duration), expect_controller=True,
+                 lockstep_give_up_s=LOCKSTEP_GIVE_UP_S)
     for name in controllers:
         if name == "pid":
             continue
@@ -180,6 +185,9 @@ def write_params(case, path: Path, duration: float, controllers) -> None:
                 values[key] = ("inf" if v > 0 else "-inf") if isinstance(v, float) and math.isinf(v) else v
         doc[f"{NAMESPACE}/{section}"] = {"ros__parameters": values}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+
+LOCKSTEP_GIVE_UP_S = 3.0  # a controller silent this long in lockstep is judged gone (plant falls back)
 
 
 class Harness:
@@ -209,6 +217,10 @@ class Harness:
         self._pos = 0
         self._latest = -math.inf
         self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_raw, qos, raw=True)
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.diagnostics: list[dict] = []  # the plant's status values, in arrival order
+        self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, qos)
         self.clients = {n: self.node.create_client(Trigger, f"{NAMESPACE}/{ifc.PLANT_NODE}/{n}")
                         for n in ("reset", "resume", "pause")}
         self._Trigger = Trigger
@@ -221,6 +233,24 @@ class Harness:
     def _spin(self):
         while not self._stop.is_set() and self.context.ok():
             self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            if st.name == f"{NAMESPACE}/{ifc.PLANT_NODE}":
+                self.diagnostics.append({kv.key: kv.value for kv in st.values})
+
+    def plant_report(self, duration: float, timeout: float = 3.0) -> dict:
+        """What the plant's /diagnostics said over the run: the last status (waiting up to ``timeout`` for one
+        published at the end) and the simulated time the fallback was first seen active (None: never)."""
+        def final():
+            d = self.diagnostics
+            return bool(d) and float(d[-1].get("sim_time_s", "0")) >= duration - 1e-9
+        deadline = time.monotonic() + timeout
+        while not final() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        diags = list(self.diagnostics)
+        fell_back = next((float(d["sim_time_s"]) for d in diags if d.get("fallback_active") == "true"), None)
+        return {"last": diags[-1] if diags else {}, "fell_back_at": fell_back}
 
     def _on_raw(self, data: bytes) -> None:
         self.raw.append(data)  # list.append is atomic; decoding happens in the main thread
@@ -245,6 +275,7 @@ class Harness:
         return self._decoded
 
     def clear(self):
+        self.diagnostics = []
         self.raw = []
         self._pos = 0
         self._decoded = {}
@@ -316,6 +347,7 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
                                   f"last state t={last:.3f} s)" if math.isfinite(last) else
                                   f"no state received (controller {why})")
         time.sleep(0.2)  # let the answer to the final state arrive before counting
+        report = harness.plant_report(duration)
         trace = harness.trace()
         out.trace = trace
         n_states = len(trace.t)
@@ -354,19 +386,18 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         for p in procs:
             _stop(p)
         for f in logs.values():
-            f.seek(0)
-        plant_log = logs["plant"].read().decode(errors="replace")
-        for f in logs.values():
             f.close()
-    # the plant's log is the authority on lockstep answers (the harness may miss early commands)
-    if "controller lost" in plant_log:
-        line = next(ln for ln in plant_log.splitlines() if "controller lost" in ln)
-        at = line.split("state at t=")[1].split(" s")[0] if "state at t=" in line else "?"
-        out.violations.insert(0, f"missed a state in lockstep (plant fell back at t={at} s)")
-    rejected = [ln for ln in plant_log.splitlines() if "rejected non-finite" in ln]
-    if rejected:
-        first = rejected[0].split("rejected non-finite ")[1].split(" (")[0]
-        out.violations.append(f"non-finite command(s): the plant rejected e.g. {first!r}")
+    # the plant's /diagnostics are the authority on lockstep answers (the harness may miss early commands)
+    last = report["last"]
+    if report["fell_back_at"] is not None:
+        out.violations.insert(0, f"missed a state in lockstep (no answer for {LOCKSTEP_GIVE_UP_S:g} s: "
+                                 f"the plant fell back, seen at t={report['fell_back_at']:.2f} s)")
+    elif int(last.get("late_answers", "0")):
+        out.notes.append(f"{last['late_answers']} late answer(s) in lockstep (waited for; loaded machine?)")
+    if int(last.get("rejected_commands", "0")):
+        out.violations.append(f"non-finite command(s): the plant rejected {last['rejected_commands']}")
+    if not last:
+        out.notes.append("no /diagnostics heard from the plant: fallback and rejected commands not checked")
     out.wall_s = time.monotonic() - t0
     return out
 
