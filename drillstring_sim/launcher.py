@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from drillstring_sim import interfaces as ifc
+from drillstring_sim.cases import CONTROLLERS as CASE_CONTROLLERS
 from drillstring_sim.cases import case_names, load_case, parse_set
 from drillstring_sim.errors import ConfigError, DrillstringError, ParameterError
 
@@ -63,9 +64,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="override a parameter, e.g. K_i=30, rate_hz=1000, W_ob=90000, pid.K_p=10; also the "
                          "node parameters of plant_node/pid_node --help, e.g. realtime_priority=50 (plant), "
                          "pid.realtime_priority=50")
-    ap.add_argument("--controller", choices=("pid", "none"), default=None,
-                    help="pid: start pid_node; none: open loop (or an external controller that you start; "
-                         "then add --set expect_controller=true). Default: the case's controller")
+    ap.add_argument("--controller", choices=CASE_CONTROLLERS, default=None,
+                    help="pid: start pid_node; softspeed, ztorque, stiff-pi: start that controller node of "
+                         "drillstring_pid (docs/controllers.md; gains from the case's section or their "
+                         "defaults); none: open loop (or an external controller that you start; then add "
+                         "--set expect_controller=true). Default: the case's controller")
     ap.add_argument("--record", metavar="DIR", help="record every /drillstring topic, /clock and /diagnostics "
                                                     "to a rosbag2 MCAP bag directory (must not exist)")
     ap.add_argument("--rerun", metavar="FILE.rrd", help="write a Rerun recording of the run")
@@ -282,12 +285,20 @@ class Monitor:
         self.context.try_shutdown()
 
 
+def controller_nodes() -> tuple[str, ...]:
+    """Node names (= child names) of the controllers ``drillstring run`` can start."""
+    from drillstring_pid.controllers import CONTROLLERS
+
+    return tuple(section for _, _, section in CONTROLLERS.values())
+
+
 def expected_subscriptions(children: list[str]) -> dict[str, tuple[str, ...]]:
     """Node name -> topics it must have subscribed before the plant starts (so nothing is missed)."""
     need = {"run_monitor": (ifc.JOINT_STATES,)}
-    with_pid = "pid" in children
-    if with_pid:
-        need[ifc.PID_NODE] = (ifc.JOINT_STATES,)
+    controllers = [c for c in children if c in controller_nodes()]
+    with_pid = bool(controllers)
+    for name in controllers:
+        need[name] = (ifc.JOINT_STATES,)
     if "recorder" in children:
         need["recorder"] = (ifc.JOINT_STATES, ifc.STUCK, ifc.CLOCK, *ifc.QUANTITY_TOPICS.values(),
                             *((ifc.TORQUE_CMD,) if with_pid else ()))
@@ -370,6 +381,26 @@ def plan(args) -> dict:
         if "command_timeout_s" in plant_params:  # recording in lockstep: the same patience for stalls
             pid_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
         procs.append(("pid", _node_argv(pid_exe, case.path, pid_params), False))
+    elif controller != "none":
+        # the other controllers of drillstring_pid: their section written as drillstring compare does
+        import atexit
+        import tempfile
+
+        from drillstring_pid.compare import EXECUTABLES, write_params
+        from drillstring_pid.controllers import CONTROLLERS
+
+        exe = find_executable(EXECUTABLES[controller])
+        if exe is None:
+            raise RunError(f"{EXECUTABLES[controller]} executable not found (run `make setup`)")
+        tmp = Path(tempfile.mkdtemp(prefix="drillstring-run-"))
+        atexit.register(shutil.rmtree, tmp, True)
+        params_file = tmp / "params.yaml"
+        write_params(case, params_file, duration, [controller])
+        ctrl_params = dict(pid_node_only)  # state_timeout_s, realtime_priority: the same node parameters
+        ctrl_params.pop("realtime_priority", None)
+        if "command_timeout_s" in plant_params:
+            ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
+        procs.append((CONTROLLERS[controller][2], _node_argv(exe, params_file, ctrl_params), False))
     return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs}
 
 
@@ -400,7 +431,7 @@ def _summary(monitor: Monitor, case, duration: float, wall: float) -> str:
     lines.append(f"  heard {len(data)} states on {ifc.JOINT_STATES}, t = {t[0]:.6g} .. {t[-1]:.6g} s "
                  f"({expected - min(expected, len(data))} missing) in {wall:.1f} s wall "
                  f"(real-time factor {t[-1] / wall if wall > 0 else 0:.2f})")
-    setpoint = case.pid.setpoint_rad_s if case.controller == "pid" else None
+    setpoint = case.pid.setpoint_rad_s if case.controller != "none" else None
     metrics = summarize(t, w_r, w_b, th_b - th_r, w_b - w_r, w_b == 0.0, setpoint_rad_s=setpoint)
     lines.append(format_metrics(metrics))
     d = monitor.diagnostics
@@ -500,8 +531,8 @@ def main(argv: list[str]) -> int:
     finally:
         wall = time.monotonic() - t_wall0
         # plant and controller first (no new data), then the writers finish their files
-        order = [c for c in children if c.name in ("plant", "pid")] + \
-                [c for c in children if c.name not in ("plant", "pid")]
+        first = ("plant", *controller_nodes())
+        order = [c for c in children if c.name in first] + [c for c in children if c.name not in first]
         for c in order:
             died_before = c.poll() is not None and not c.expected_exit
             code = c.stop()
