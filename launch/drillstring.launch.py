@@ -6,14 +6,16 @@ Arguments:
 * ``params_file`` (default: the case's file): any ROS parameter file with ``/drillstring/plant`` and
   ``/drillstring/pid`` sections; overrides ``case``;
 * ``clock_mode`` (default ``realtime``): ``realtime`` | ``lockstep``;
-* ``controller`` (default: the case's, from its ``/drillstring/run`` section): ``pid`` | ``none``
-  (``none``: open loop, or start your own controller, see docs/interfaces.md).
+* ``controller`` (default: the case's, from its ``/drillstring/run`` section): ``pid`` | ``softspeed`` |
+  ``ztorque`` | ``stiff-pi`` (the controllers of ``drillstring_pid``, docs/controllers.md) | ``none``
+  (open loop, or start your own controller, see docs/interfaces.md).
 
 The same executables as ``drillstring run`` (which exists because ``ros2 launch`` is not on PyPI);
 record with ``ros2 run drillstring recorder -o DIR`` or ``ros2 bag record``.
 """
 
 import os
+from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -36,9 +38,11 @@ def _nodes(context):
     if clock_mode not in ("realtime", "lockstep"):
         raise RuntimeError(f"clock_mode:={clock_mode!r}: expected realtime or lockstep")
     resolved = load_case(params_file)  # validates the file: one clear error before anything starts
+    from drillstring_sim.cases import CONTROLLERS
+
     controller = LaunchConfiguration("controller").perform(context) or resolved.controller
-    if controller not in ("pid", "none"):
-        raise RuntimeError(f"controller:={controller!r}: expected pid or none")
+    if controller not in CONTROLLERS:
+        raise RuntimeError(f"controller:={controller!r}: expected one of {' | '.join(CONTROLLERS)}")
     nodes = [
         Node(
             package=PACKAGE,
@@ -62,6 +66,26 @@ def _nodes(context):
                 parameters=[params_file, {"use_sim_time": True}],
             )
         )
+    elif controller != "none":
+        # the controller's section (case gains or defaults, the case's setpoint) as drillstring compare writes it
+        import tempfile
+
+        from drillstring_pid.compare import EXECUTABLES, write_params
+        from drillstring_pid.controllers import CONTROLLERS as NODES
+
+        ctrl_file = os.path.join(tempfile.mkdtemp(prefix="drillstring-launch-"), "params.yaml")
+        write_params(resolved, Path(ctrl_file), resolved.duration_s, [controller])
+        nodes.append(
+            Node(
+                package=PACKAGE,
+                executable=EXECUTABLES[controller],
+                name=NODES[controller][2],
+                namespace=NAMESPACE,
+                output="screen",
+                emulate_tty=True,
+                parameters=[ctrl_file, {"use_sim_time": True}],
+            )
+        )
     return nodes
 
 
@@ -73,6 +97,7 @@ def generate_launch_description():
                               description="ROS parameter file used instead of the case's file"),
         DeclareLaunchArgument("clock_mode", default_value="realtime", description="realtime | lockstep"),
         DeclareLaunchArgument("controller", default_value="",
-                              description="pid | none (default: the case's /drillstring/run controller)"),
+                              description="pid | softspeed | ztorque | stiff-pi | none (default: the case's "
+                                          "/drillstring/run controller)"),
         OpaqueFunction(function=_nodes),
     ])

@@ -109,3 +109,23 @@ def test_params_file_overrides_case(launch_module, tmp_path):
 def test_bad_arguments_fail_before_starting(launch_module, args, needle):
     with pytest.raises(Exception, match=needle):
         _nodes(launch_module["generate_launch_description"](), **args)
+
+
+@pytest.mark.parametrize("name", ["softspeed", "ztorque", "stiff-pi"])
+def test_every_package_controller_can_be_launched(launch_module, name):
+    import yaml
+
+    from drillstring_pid.compare import EXECUTABLES
+    from drillstring_pid.controllers import CONTROLLERS, case_gains
+    from drillstring_sim.cases import load_case
+
+    nodes = _nodes(launch_module["generate_launch_description"](), controller=name)
+    scripts = set(re.findall(r'"(\w+) = ', (REPO / "setup.py").read_text()))
+    plant, ctrl = nodes
+    assert plant.kwargs["parameters"][1]["expect_controller"] is True
+    assert ctrl.kwargs["executable"] == EXECUTABLES[name] and ctrl.kwargs["executable"] in scripts
+    section = CONTROLLERS[name][2]
+    assert ctrl.kwargs["name"] == section and ctrl.kwargs["namespace"] == "drillstring"
+    params = yaml.safe_load(open(ctrl.kwargs["parameters"][0]))[f"/drillstring/{section}"]["ros__parameters"]
+    # the case's setpoint reaches every controller
+    assert params["setpoint_rad_s"] == case_gains(load_case("fig12"), name).setpoint_rad_s
