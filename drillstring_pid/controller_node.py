@@ -164,7 +164,8 @@ def build_node(kind: str):
             return self._SetParametersResult(successful=True)
 
         def _watch(self) -> None:
-            if (not self.frozen and self.wall_last is not None
+            # only once the plant ran (a second, later state arrived), as pid_node
+            if (not self.frozen and self.wall_last is not None and self.dt_last != math.inf
                     and time.monotonic() - self.wall_last > self.state_timeout_s):
                 self.frozen = True
                 self.get_logger().warning(

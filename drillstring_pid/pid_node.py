@@ -150,7 +150,9 @@ def build_node():
             return self._SetParametersResult(successful=True)
 
         def _watch(self) -> None:
-            if (not self.frozen and self.wall_last is not None and self.t_last  # (t = 0: plant not started yet)
+            # only once the plant ran (a second, later state arrived): before, a plant that published its
+            # initial state and waits to be resumed is not silent
+            if (not self.frozen and self.wall_last is not None and self.dt_last != math.inf
                     and time.monotonic() - self.wall_last > self.state_timeout_s):
                 self.frozen = True
                 self.get_logger().warning(

@@ -209,3 +209,33 @@ def test_non_finite_state_stops_integration_and_is_reported(tmp_path):
     np.testing.assert_array_equal(np.unique(recorded[:, 0]), listener.array()[:, 0])
     assert np.all(np.isfinite(recorded)) and recorded[-1, 0] == t_last
     assert any(level == 2 and "non-finite" in msg for level, msg in _bag_diagnostics(out))
+
+
+def test_controllers_warn_of_silence_only_once_the_plant_ran(tmp_path):
+    """A plant that published its initial state and waits to be resumed is not a silent plant; a killed one is."""
+    env = node_env()
+    listener = Listener(env)
+    try:
+        with Processes(env, tmp_path) as procs:
+            plant = procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "start_paused:=true"))
+            procs.start("pid", pid_argv("state_timeout_s:=0.3"))
+            procs.start("ztorque", [executable("ztorque_node"), "--ros-args", "-p", "state_timeout_s:=0.3"])
+            wait_for(lambda: listener.node.count_subscribers(ifc.JOINT_STATES) >= 3 and listener.node.count_publishers(
+                ifc.TORQUE_CMD) >= 2, 30.0, what="both controllers matched")
+            # the paused plant publishes its initial state again on ~/reset: both controllers answer it
+            from std_srvs.srv import Trigger
+
+            assert listener.call(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/reset", Trigger, Trigger.Request()).success
+            wait_for(lambda: len(listener.states) >= 1, 10.0, what="the initial state")
+            deadline = time.monotonic() + 1.5
+            wait_for(lambda: time.monotonic() > deadline, 3.0, what="1.5 s of a paused plant")
+            for name in ("pid", "ztorque"):
+                assert "integrator frozen" not in procs.log(name), procs.log(name)
+            listener.resume_when_connected(subscribers=3)
+            wait_for(lambda: listener.last_t() >= 2.0, 30.0, what="2 s simulated")
+            os.kill(plant.pid, signal.SIGKILL)
+            plant.wait()
+            for name in ("pid", "ztorque"):
+                wait_for(lambda: "integrator frozen" in procs.log(name), 10.0, what=f"{name}: integrator frozen")
+    finally:
+        listener.close()
