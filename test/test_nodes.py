@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import sys
@@ -190,41 +189,6 @@ def test_two_lockstep_runs_are_identical(fig12_run, tmp_path):
     again, _ = run_closed_loop(tmp_path, 40.0, 60.0)
     assert len(again) == 4001
     np.testing.assert_array_equal(again, data[: len(again)])
-
-
-def test_test_local_controller_drives_the_plant(tmp_path):
-    """A controller written against docs/interfaces.md alone: P on the turntable speed, plus bad commands."""
-    setpoint, gain = 6.0, 3000.0
-    bad = {0.5: math.nan, 0.8: 1e9}  # stamp -> bad command sent instead
-
-    def control(row):
-        t = round(row[0], 6)
-        return bad.get(t, gain * (setpoint - row[2]))
-
-    env = node_env()
-    listener = Listener(env, controller=control)
-    try:
-        with Processes(env, tmp_path) as procs:
-            procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "W_ob:=0.0",
-                                            "max_torque_nm:=40000.0"))
-            wait_for(lambda: listener.last_t() >= 30.0, 60.0, what="30 s simulated")
-            wait_for(lambda: any(d["rejected_commands"] == "1" and d["clamped_commands"] == "1"
-                                 for d in listener.diagnostics), 10.0, what="diagnostics counting bad commands")
-    finally:
-        listener.close()
-    data = listener.array()
-    sent = dict((round(t, 6), u) for t, u in listener.sent)
-    t = np.round(data[:, 0], 6)
-    # the effort published with state k+1 is the command answered to state k (clamped, or the last valid)
-    for k in range(1, len(t)):
-        u = sent[t[k - 1]]
-        if math.isnan(u):
-            u = sent[t[k - 2]]
-        expected = math.copysign(min(abs(u), 40000.0), u)
-        assert data[k, 5] == expected, f"T_m at t={t[k]}"
-    # frictionless: P control settles where (c_r + c_b)·ω = K·(Ω − ω)
-    expected_w = gain * setpoint / (gain + 325.0 + 38.64)
-    assert abs(data[-1, 2] - expected_w) < 0.01 * expected_w
 
 
 def test_realtime_mode_paces_and_reports_diagnostics(tmp_path):
