@@ -1,12 +1,11 @@
 """The recorder node against a test-local publisher: discovery (also of late topics), raw bytes as
-sent, offered QoS, topic selection, SIGTERM finishes the bag, SIGKILL is recovered by repair."""
+sent, offered QoS, topic selection, SIGTERM finishes the bag (SIGKILL: test/fault/test_writer_faults.py)."""
 
 from __future__ import annotations
 
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -107,30 +106,6 @@ def test_records_selected_topics_as_sent(tmp_path):
         values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()
                   if c.topic == "/drillstring/bit/velocity"]
     assert values == [float(i) for i in range(n)]
-
-
-def test_sigkill_leaves_everything_older_than_one_second_recoverable(tmp_path):
-    out = tmp_path / "killed"
-    with Processes(ros_env(), log_dir=tmp_path) as procs:
-        rec = procs.start("recorder", [executable("recorder"), "-o", str(out)])
-        procs.start("pub", [sys.executable, "-c", PUBLISHER, "forever", "200"])
-        wait_for(lambda: "matched" in procs.log("pub"), 60, what="recorder subscribed")
-        t_matched = time.monotonic()
-        wait_for(lambda: time.monotonic() - t_matched > 3.0, 10, what="3 s of recording")
-        t_kill = time.time()
-        rec.send_signal(signal.SIGKILL)
-        rec.wait(timeout=10)
-    assert not (out / "metadata.yaml").exists()  # killed: nothing was finished
-    report = bag.repair(out)
-    assert report.messages > 0
-    js = [deserialize_message(m.data, JointState) for m in BagReader(out).messages(["/drillstring/joint_states"])]
-    index = [int(m.position[0]) for m in js]
-    assert index[0] == 0 and index == list(range(len(index))), "recovered messages are not contiguous"
-    sent_at = [m.position[1] for m in js]
-    assert sent_at[-1] >= t_kill - 1.0, f"lost {t_kill - sent_at[-1]:.2f} s before the kill"
-    info = subprocess.run([executable("drillstring"), "bag", "info", str(out)], capture_output=True, text=True,
-                          timeout=30)
-    assert info.returncode == 0 and "/drillstring/joint_states" in info.stdout
 
 
 def test_existing_output_and_bad_options_are_one_line_errors(tmp_path):

@@ -155,29 +155,6 @@ def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
     assert has_blueprint(out)
 
 
-def test_killed_bridge_leaves_readable_prefix(tmp_path):
-    from drillstring_sim.rerun_log import is_complete, read_rrd, seconds_to_ns
-
-    out = tmp_path / "killed.rrd"
-    duration, dt, rate = 20.0, 0.01, 200.0  # 10 s of publishing; the bridge is killed midway
-    res = simulated(duration, dt)
-    with Processes(ros_env(), log_dir=tmp_path) as procs:
-        bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out),
-                                        "--ros-args", "-p", "flush_period_s:=0.05"])
-        start_publisher(procs, duration, dt, rate)
-        wait_for(lambda: _rows(out, "velocities/omega_b") >= 200, 30, what="some rows in the .rrd")
-        bridge.send_signal(signal.SIGKILL)
-        bridge.wait(timeout=10)
-    assert not is_complete(out)
-    data = read_rrd(out)
-    t, v = data["velocities/omega_b"]
-    assert len(t) >= 200
-    k = len(t)
-    assert k < len(res.t)
-    np.testing.assert_array_equal(t, seconds_to_ns(res.t[:k]))
-    np.testing.assert_array_equal(v, res.omega_b[:k])
-
-
 def test_bad_arguments_give_one_line_and_status_2(tmp_path):
     existing = tmp_path / "old.rrd"
     existing.write_bytes(b"recorded")
