@@ -1,19 +1,16 @@
-"""``drillstring run``: processes, progress, summary, child failures, bad input."""
+"""``drillstring run``: processes, progress, summary, bad input (child failures, SIGINT: test/fault/test_run_faults.py)."""
 
 from __future__ import annotations
 
-import os
 import re
-import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
 from drillstring_sim.cases import load_case
 from drillstring_sim.offline import case_metrics, simulate_case
-from rosutil import Processes, executable, ros_env, wait_for
+from rosutil import executable, ros_env
 
 
 
@@ -83,27 +80,6 @@ def test_help_lists_options():
         assert option in proc.stdout
 
 
-def test_controller_killed_is_named_and_the_plant_goes_on(tmp_path):
-    env = run_env()
-    log = open(tmp_path / "run.log", "w+")
-    proc = subprocess.Popen([executable("drillstring"), "run", "fig12", "--clock", "realtime", "--duration", "6"],
-                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        pid = wait_for(lambda: children_of(proc.pid).get("pid_node"), 30.0, what="pid_node started")
-        wait_for(lambda: re.search(r"t = +[1-9]", Path(log.name).read_text()) or time.sleep(0.1), 30.0,
-                 what="the run under way")
-        os.kill(pid, signal.SIGKILL)
-        code = proc.wait(timeout=60)
-    finally:
-        Processes.stop(proc)
-    out = Path(log.name).read_text()
-    assert code == 1, out
-    assert "pid was killed by SIGKILL" in out
-    assert "the others go on" in out
-    assert re.search(r"heard \d+ states .*t = 0 \.\. 6 s", out), out  # the plant ran to the end
-    assert "error: pid was killed by SIGKILL" in out.splitlines()[-1]
-
-
 def test_record_and_rerun_outputs(tmp_path):
     from drillstring_sim.bag import read_metadata
 
@@ -120,24 +96,3 @@ def test_record_and_rerun_outputs(tmp_path):
         assert counts[topic] >= 501, (topic, counts)
     assert counts[ifc.TORQUE_CMD] >= 500
     assert rrd.stat().st_size > 0
-
-
-def test_sigint_stops_everything_and_prints_a_summary(tmp_path):
-    env = run_env()
-    log = open(tmp_path / "run.log", "w+")
-    proc = subprocess.Popen([executable("drillstring"), "run", "fig12", "--clock", "realtime", "--duration", "100"],
-                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        wait_for(lambda: re.search(r"t = +[1-9]", Path(log.name).read_text()) or time.sleep(0.1), 30.0,
-                 what="the run under way")
-        kids = children_of(proc.pid)
-        assert {"plant_node", "pid_node"} <= set(kids)
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=30)
-    finally:
-        Processes.stop(proc)
-    out = Path(log.name).read_text()
-    assert code == 130
-    assert "summary (fig12, realtime)" in out and "interrupted; all processes stopped" in out
-    for pid in kids.values():
-        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
