@@ -21,7 +21,7 @@ BIN = Path(sys.executable).parent
 _counter = itertools.count()
 
 
-_held_locks: list = []  # open lock files: a domain id stays ours until this process exits
+_held_locks: list = []  # (domain, open lock file): a domain id stays ours until this process exits
 
 
 def unique_domain_id() -> int:
@@ -44,7 +44,13 @@ def unique_domain_id() -> int:
         except OSError:
             lock.close()
             continue
-        _held_locks.append(lock)
+        _held_locks.append((domain, lock))
+        return domain
+    if _held_locks:
+        # every id is held, some by us: reuse the one we took longest ago (the test that used it has
+        # stopped its processes: Processes always does), keeping it ours
+        domain, lock = _held_locks.pop(0)
+        _held_locks.append((domain, lock))
         return domain
     raise RuntimeError("all ROS domain ids 1..101 are held by other processes")
 
