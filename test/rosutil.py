@@ -21,38 +21,48 @@ BIN = Path(sys.executable).parent
 _counter = itertools.count()
 
 
-_held_locks: list = []  # (domain, open lock file): a domain id stays ours until this process exits
+_held: list[tuple[int, object]] = []  # (domain id, open lock file): ours until this process exits
+_POOL_SIZE = 8  # ids one process claims; further calls reuse them round-robin
 
 
-def unique_domain_id() -> int:
-    """A ROS domain id in 1..101 that no other process using this helper holds.
-
-    Each id is claimed with an exclusive ``flock`` on a file in the temp dir,
-    kept until this process exits, so concurrent test runs and benchmarks on
-    one machine never share a domain (ids above 101 would reach the
-    ephemeral port range with Fast DDS's port mapping).
-    """
+def _claim_domain() -> int | None:
     import fcntl
     import tempfile
 
-    start = (os.getpid() * 13 + next(_counter) * 37) % 101
+    start = (os.getpid() * 13 + len(_held) * 37) % 101
     for i in range(101):
         domain = 1 + (start + i) % 101
+        if any(d == domain for d, _ in _held):
+            continue
         lock = open(Path(tempfile.gettempdir()) / f"drillstring-ros-domain-{domain}.lock", "w")
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             lock.close()
             continue
-        _held_locks.append((domain, lock))
+        _held.append((domain, lock))
         return domain
-    if _held_locks:
-        # every id is held, some by us: reuse the one we took longest ago (the test that used it has
-        # stopped its processes: Processes always does), keeping it ours
-        domain, lock = _held_locks.pop(0)
-        _held_locks.append((domain, lock))
-        return domain
-    raise RuntimeError("all ROS domain ids 1..101 are held by other processes")
+    return None
+
+
+def unique_domain_id() -> int:
+    """A ROS domain id in 1..101 that no other process using this helper holds.
+
+    A process claims up to 8 ids, each with an exclusive ``flock`` on a file
+    in the temp dir kept until it exits, and hands them out round-robin: the
+    tests of one pytest run follow each other (and stop what they start),
+    while concurrent runs and benchmarks on one machine never share a domain.
+    Ids above 101 would reach the ephemeral port range with Fast DDS's port
+    mapping.
+    """
+    n = next(_counter)
+    if len(_held) < _POOL_SIZE:
+        domain = _claim_domain()
+        if domain is not None:
+            return domain
+    if not _held:
+        raise RuntimeError("all ROS domain ids 1..101 are held by other processes")
+    return _held[n % len(_held)][0]
 
 
 def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
