@@ -98,6 +98,8 @@ def build_node(kind: str):
     cls, gains_type, name = CONTROLLERS[kind]
     names = gains_type.names()
     reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    # as pid_node: deep keep-last commands, so a recorder that lags loses none and the answer never blocks
+    deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
     class ControllerNode(Node):
         def __init__(self) -> None:
@@ -121,7 +123,7 @@ def build_node(kind: str):
             self.ctrl = cls(gains)
             self._SetParametersResult = SetParametersResult
             self.add_on_set_parameters_callback(self._on_set_parameters)
-            self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, reliable)
+            self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, deep)
             self.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, reliable)
             self.msg = Float64()
             self._names: tuple = ()
@@ -240,8 +242,9 @@ def run(kind: str, argv: list[str]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from drillstring_sim.plant_node import _stop_on_signals, make_executor
+    from drillstring_sim.plant_node import _stop_on_signals, default_localhost_discovery, make_executor
 
+    default_localhost_discovery()
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line
@@ -264,6 +267,9 @@ def run(kind: str, argv: list[str]) -> int:
         pass
     finally:
         if node is not None:
+            from rclpy.duration import Duration
+
+            node.pub.wait_for_all_acked(Duration(seconds=4))  # a recorder behind gets the last commands
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
