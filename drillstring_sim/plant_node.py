@@ -278,10 +278,14 @@ def build_node():
             self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, deep)
             self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, deep)
             self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, reliable)
+            # commands: deep history, so a burst of answers (to re-sent copies of a late state) is never cut
+            # short on this side, which would upset the lockstep count of answers still due
+            commands = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
             self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
-                                     reliable)
+                                     commands)
             self.create_subscription(Float64, ifc.VELOCITY_CMD,
-                                     lambda m: self._on_command(m.data, "velocity"), reliable)
+                                     lambda m: self._on_command(m.data, "velocity"), commands)
             self.create_service(Trigger, "~/reset", self._srv_reset)
             self.create_service(Trigger, "~/pause", self._srv_pause)
             self.create_service(Trigger, "~/resume", self._srv_resume)

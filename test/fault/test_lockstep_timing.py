@@ -52,8 +52,10 @@ def test_late_answer_delays_the_step_but_never_applies_the_fallback(tmp_path):
             procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "command_timeout_s:=0.5",
                                             "expect_controller:=true"))
             wait_for(lambda: listener.last_t() >= duration, 90.0, interval=0.05, what=f"{duration} s simulated")
-            wait_for(lambda: listener.diagnostics and int(listener.diagnostics[-1]["late_answers"]) == 3, 5.0,
-                     what="diagnostics: 3 late answers")
+            def drained():  # 3 late answers, and every re-sent copy's answer arrived and was dropped
+                d = listener.diagnostics[-1] if listener.diagnostics else None
+                return d and int(d["late_answers"]) == 3 and d["duplicate_answers"] == d["states_resent"]
+            wait_for(drained, 10.0, what="diagnostics: 3 late answers, every copy's answer dropped")
             with listener.lock:
                 diags = list(listener.diagnostics)
             log = procs.log("plant")
