@@ -22,7 +22,7 @@ _counter = itertools.count()
 
 
 _held: list[tuple[int, object]] = []  # (domain id, open lock file): ours until this process exits
-_POOL_SIZE = 8  # ids one process claims; further calls reuse them round-robin
+_POOL_SIZE = 48  # ids one process claims; further calls reuse them, oldest first
 
 
 def _claim_domain() -> int | None:
@@ -48,7 +48,7 @@ def _claim_domain() -> int | None:
 def unique_domain_id() -> int:
     """A ROS domain id in 1..101 that no other process using this helper holds.
 
-    A process claims up to 8 ids, each with an exclusive ``flock`` on a file
+    A process claims up to 48 ids, each with an exclusive ``flock`` on a file
     in the temp dir kept until it exits, and hands them out round-robin: the
     tests of one pytest run follow each other (and stop what they start),
     while concurrent runs and benchmarks on one machine never share a domain.
