@@ -509,7 +509,7 @@ def build_node():
             # joint_states first: the controller's answer is on its way while the rest goes out
             self.pub_wall = self.pub_wall_first = time.monotonic()
             self.publications += 1
-            self.pub_joints.publish(m)
+            self._publish_joints(m)
             if (self.publications - 1) % self.clock_every == 0:
                 _stamp(self.msg_clock.clock, self.t)
                 self.pub_clock.publish(self.msg_clock)
@@ -521,12 +521,28 @@ def build_node():
                 self.msg_bool.data = bool(y.stuck)
                 self.pub_stuck.publish(self.msg_bool)
 
+        def _publish_joints(self, m) -> None:
+            """Publish joint_states; a full keep-all history (a subscriber far behind) is waited out, never lost."""
+            from rclpy._rclpy_pybind11 import RCLError
+
+            while True:
+                try:
+                    self.pub_joints.publish(m)
+                    return
+                except RCLError as exc:
+                    if not self.context.ok():
+                        raise
+                    self.get_logger().warning(
+                        f"{ifc.JOINT_STATES}: a subscriber is far behind (keep-all history full: {exc}); "
+                        f"waiting for it", throttle_duration_sec=5.0)
+                    time.sleep(0.01)
+
         def resend_state(self) -> None:
             """Re-send the last joint_states message (same stamp, same state); the other streams are not repeated."""
             self.pub_wall = time.monotonic()
             self.copies += 1
             self.states_resent += 1
-            self.pub_joints.publish(self.msg_joints)
+            self._publish_joints(self.msg_joints)
 
         def _command_publishers(self) -> int:
             return self.count_publishers(self._cmd_topic())
