@@ -30,6 +30,7 @@ from dataclasses import fields
 from drillstring_pid.controllers import CONTROLLERS
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.node_args import check_user_args
 
 DESCRIPTIONS = {
     "setpoint_rad_s": "desired rotary speed Omega [rad/s]",
@@ -228,16 +229,9 @@ def build_node(kind: str):
 
 def run(kind: str, argv: list[str]) -> int:
     exe = node_name(kind) + "_node"
-    user_args = argv[1:]
-    if "--ros-args" in user_args:
-        user_args = user_args[:user_args.index("--ros-args")]
-    if any(a in ("-h", "--help") for a in user_args):
-        print(_help(kind))
-        return 0
-    if user_args:
-        print(f"{exe}: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "
-              f"see --help)", file=sys.stderr)
-        return 2
+    status = check_user_args(exe, argv, lambda: _help(kind))
+    if status is not None:
+        return status
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions

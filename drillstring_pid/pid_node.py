@@ -23,6 +23,7 @@ import time
 from drillstring_pid.pid import ANTI_WINDUP_MODES, PID, PIDGains
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.node_args import check_user_args
 
 DESCRIPTIONS = {
     "K_p": "proportional gain on the bit-speed error Omega - omega_b [N·m·s/rad]",
@@ -212,16 +213,9 @@ def build_node():
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
-    user_args = argv[1:]
-    if "--ros-args" in user_args:
-        user_args = user_args[:user_args.index("--ros-args")]
-    if any(a in ("-h", "--help") for a in user_args):
-        print(_help())
-        return 0
-    if user_args:
-        print(f"pid_node: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "
-              f"see --help)", file=sys.stderr)
-        return 2
+    status = check_user_args("pid_node", argv, _help)
+    if status is not None:
+        return status
     import rclpy
     from rclpy.executors import ExternalShutdownException
 

@@ -30,7 +30,6 @@ import itertools
 import math
 import sys
 import time
-from dataclasses import replace
 
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.errors import ParameterError
@@ -39,6 +38,7 @@ from drillstring_sim.model import outputs
 from drillstring_sim.parameters import UNITS as MODEL_UNITS
 from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import CHOICES, PlantSettings
+from drillstring_sim.node_args import check_user_args
 
 MODEL_DESCRIPTIONS = {
     "J_r": "turntable (top-drive) moment of inertia",
@@ -800,16 +800,9 @@ def build_node():
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
-    user_args = argv[1:]
-    if "--ros-args" in user_args:
-        user_args = user_args[:user_args.index("--ros-args")]
-    if any(a in ("-h", "--help") for a in user_args):
-        print(_help())
-        return 0
-    if user_args:
-        print(f"plant_node: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "
-              f"see --help)", file=sys.stderr)
-        return 2
+    status = check_user_args("plant_node", argv, _help)
+    if status is not None:
+        return status
     import rclpy
     from rclpy.executors import ExternalShutdownException
 

@@ -1,0 +1,25 @@
+"""Command-line arguments of a node executable before ``--ros-args`` (no ROS import)."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+
+def check_user_args(exe: str, argv: list[str], help_text: Callable[[], str]) -> int | None:
+    """Handle ``--help`` and reject stray arguments before ``--ros-args``.
+
+    Returns the exit status to stop with (0 after printing help, 2 for an
+    unexpected argument, with one line on stderr), or ``None`` to go on.
+    """
+    user_args = argv[1:]
+    if "--ros-args" in user_args:
+        user_args = user_args[:user_args.index("--ros-args")]
+    if any(a in ("-h", "--help") for a in user_args):
+        print(help_text())
+        return 0
+    if user_args:
+        print(f"{exe}: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "
+              f"see --help)", file=sys.stderr)
+        return 2
+    return None
