@@ -1,23 +1,26 @@
 """Any core controller of :mod:`drillstring_pid.controllers` as a ROS 2 node.
 
-One module for every controller, with the topic contract of the PID node
-(``docs/interfaces.md``): subscribe ``/drillstring/joint_states``, publish one
-``/drillstring/turntable/torque_cmd`` per state received, computed with the
-state's header stamp as the controller's time, so the loop is exact in
-lockstep and in realtime alike.  Inputs: ω_r, ω_b (velocities) and T_m (the
+One node class for every controller, the paper's PID included, with one topic
+contract (``docs/interfaces.md``): subscribe ``/drillstring/joint_states``,
+publish one ``/drillstring/turntable/torque_cmd`` per state received, computed
+with the state's header stamp as the controller's time, so the loop is exact
+in lockstep and in realtime alike.  Inputs: ω_r, ω_b (velocities) and T_m (the
 turntable effort, the torque in force).  Every gains field is a ROS
 parameter, changeable at run time (validated: a bad value is rejected with
 the reason and the running value stays).  ``use_sim_time`` defaults to true.
 
-Executables (``setup.py``): ``softspeed_node`` (node ``/drillstring/softspeed``),
+Executables (``setup.py``): ``pid_node`` (node ``/drillstring/pid``, module
+:mod:`drillstring_pid.pid_node`), ``softspeed_node`` (``/drillstring/softspeed``),
 ``ztorque_node`` (``/drillstring/ztorque``), ``stiff_pi_node``
 (``/drillstring/stiff_pi``), or ``controller_node NAME``.  The node name is
 the case-file section, so ``--params-file config/CASE.yaml`` configures it.
 
 Stale input: when no state arrives for ``state_timeout_s`` of wall-clock
-time the integrator is frozen (the gap is not integrated) and resumes
-bumplessly; a stamp that goes backwards (plant ``~/reset``) resets the
-controller.
+time (plant died or paused) the integrator is frozen (the gap is not
+integrated, so no wind-up) and the loop resumes bumplessly with the next
+state; a stamp that goes backwards (plant ``~/reset``) resets the
+controller.  A repeated state (same stamp: the lockstep plant re-sending)
+gets the same answer again, nothing integrated.
 """
 
 from __future__ import annotations
@@ -51,9 +54,59 @@ SUMMARY = {
     "ztorque": "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta",
     "stiff-pi": "stiff PI speed controller (industry baseline), bandwidth 1 Hz on Table 1",
 }
+#: the PID's gains mean other things than the speed PI's of the same name
+PID_DESCRIPTIONS = {
+    "K_p": "proportional gain on the bit-speed error Omega - omega_b [N·m·s/rad]",
+    "K_i": "integral gain on the turntable-speed error Omega - omega_r [N·m/rad]",
+    "K_d": "gain on the twist rate omega_r - omega_b [N·m·s/rad]",
+    "setpoint_rad_s": "desired bit speed Omega [rad/s]",
+    "u_min_nm": DESCRIPTIONS["u_min_nm"],
+    "u_max_nm": DESCRIPTIONS["u_max_nm"],
+    "anti_windup": DESCRIPTIONS["anti_windup"],
+    "tracking_time_s": DESCRIPTIONS["tracking_time_s"],
+    "derivative_filter_s": "time constant of the low-pass on the derivative term [s] (0: none)",
+}
+SUMMARY = {
+    "pid": "The paper's PID (eq. 21): U = K_p (Omega - omega_b) + K_i int(Omega - omega_r) dt "
+           "+ K_d (omega_r - omega_b)",
+    **SUMMARY,
+}
+#: what the "ready" log line shows
+SHOWN = ("setpoint_rad_s", "K_p", "K_i", "K_d", "impedance_nm_s_rad")
 NODE_PARAMETERS = {
     "state_timeout_s": (0.5, "wall-clock silence on joint_states after which the integrator is frozen [s]"),
+    "state_queue_depth": (10, "joint_states subscription depth (keep last; at start only): raise it to "
+                              "answer every state of a bunched replay"),
+    "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; at start only)"),
 }
+START_ONLY = ("state_queue_depth", "realtime_priority")
+
+
+def check_node_parameters(values: dict) -> dict:
+    """Validated node parameters (not gains) of a controller node; ParameterError names the bad one."""
+    from drillstring_sim.plant_node import check_priority
+
+    out = {}
+    for name, v in values.items():
+        if name == "state_timeout_s":
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ParameterError(f"parameter state_timeout_s={v!r}: expected a number > 0 s")
+            v = float(v)
+        elif name == "state_queue_depth":
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 100_000:
+                raise ParameterError(f"parameter state_queue_depth={v!r}: expected an integer 1-100000")
+        elif name == "realtime_priority":
+            v = check_priority(v)
+        out[name] = v
+    return out
+
+
+def descriptions(kind: str) -> dict[str, str]:
+    return PID_DESCRIPTIONS if kind == "pid" else DESCRIPTIONS
+
+
+def executable(kind: str) -> str:
+    return node_name(kind) + "_node"
 
 
 def node_name(kind: str) -> str:
@@ -63,21 +116,23 @@ def node_name(kind: str) -> str:
 def _help(kind: str) -> str:
     gains_type = CONTROLLERS[kind][1]
     g = gains_type()
-    exe = node_name(kind) + "_node"
+    exe = executable(kind)
+    texts = descriptions(kind)
     lines = [f"usage: {exe} [--ros-args --params-file FILE.yaml -p NAME:=VALUE ...]", "",
              f"{SUMMARY[kind]}", f"as node {ifc.NAMESPACE}/{node_name(kind)}: one torque command per joint state.",
-             "Equations and tuning: docs/controllers.md.", "", "parameters (changeable at run time):"]
+             f"Equations and tuning: docs/{'model' if kind == 'pid' else 'controllers'}.md.", "", "parameters (changeable at run time):"]
     for f in fields(gains_type):
         value = getattr(g, f.name)
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        lines.append(f"  {f.name:<24} {text:<10} {DESCRIPTIONS[f.name]}")
+        lines.append(f"  {f.name:<24} {text:<10} {texts[f.name]}")
     for name, (value, text) in NODE_PARAMETERS.items():
         lines.append(f"  {name:<24} {value!s:<10} {text}")
     lines += ["  use_sim_time             true       (default true here)", "",
-              f"subscribes {ifc.JOINT_STATES} (sensor_msgs/JointState: velocity omega_r, omega_b; "
-              f"turntable effort T_m)",
+              f"subscribes {ifc.JOINT_STATES} (sensor_msgs/JointState: velocity omega_r, omega_b"
+              + ("" if kind == "pid" else "; turntable effort T_m") + ")",
               f"publishes  {ifc.TORQUE_CMD} (std_msgs/Float64, N·m)", "",
-              f"example: {exe} --ros-args --params-file config/fig12.yaml -p setpoint_rad_s:=5.0"]
+              f"example: {exe} --ros-args --params-file config/fig12.yaml -p setpoint_rad_s:=5.0"
+              + (" -p state_queue_depth:=1000" if kind == "pid" else "")]
     return "\n".join(lines)
 
 
@@ -90,6 +145,7 @@ def _value(v):
 
 def build_node(kind: str):
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -98,8 +154,9 @@ def build_node(kind: str):
 
     cls, gains_type, name = CONTROLLERS[kind]
     names = gains_type.names()
-    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    # as pid_node: deep keep-last commands, so a recorder that lags loses none and the answer never blocks
+    texts = descriptions(kind)
+    # deep keep-last commands: never blocks the answer (a keep-all writer would stall the loop behind a
+    # slow recorder), yet a recorder may lag 10000 commands and lose none
     deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
     class ControllerNode(Node):
@@ -112,20 +169,26 @@ def build_node(kind: str):
             unknown = sorted(set(overrides) - known)
             if unknown:
                 raise ParameterError(f"unknown parameter {unknown[0]!r} for {ifc.NAMESPACE}/{name} "
-                                     f"(see {name}_node --help)")
+                                     f"(see {executable(kind)} --help)")
             defaults = gains_type()
             for n in names:
                 self.declare_parameter(n, getattr(defaults, n),
-                                       ParameterDescriptor(description=DESCRIPTIONS[n], dynamic_typing=True))
+                                       ParameterDescriptor(description=texts[n], dynamic_typing=True))
             for n, (value, text) in NODE_PARAMETERS.items():
                 self.declare_parameter(n, value, ParameterDescriptor(description=text, dynamic_typing=True))
             gains = gains_type.from_mapping({n: _value(self.get_parameter(n).value) for n in names})
-            self.state_timeout_s = self._check_timeout(self.get_parameter("state_timeout_s").value)
+            node_params = check_node_parameters({n: self.get_parameter(n).value for n in NODE_PARAMETERS})
+            self.state_timeout_s = node_params["state_timeout_s"]
+            self.realtime_priority = node_params["realtime_priority"]
             self.ctrl = cls(gains)
+            # the PID reads the speeds only; the others also the turntable torque T_m
+            self._speeds_only = getattr(self.ctrl, "speeds_only", False)
             self._SetParametersResult = SetParametersResult
             self.add_on_set_parameters_callback(self._on_set_parameters)
             self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, deep)
-            self.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, reliable)
+            states_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=node_params["state_queue_depth"],
+                                    reliability=ReliabilityPolicy.RELIABLE)
+            self.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, states_qos)
             self.msg = Float64()
             self._names: tuple = ()
             self.index: tuple[int, int] | None = None
@@ -135,45 +198,41 @@ def build_node(kind: str):
             self.dt_last = math.inf
             self.answered = False  # self.msg holds the answer to the state at t_last
             self.bad_states = 0
-            from rclpy.clock import Clock, ClockType
-
             self.create_timer(0.1, self._watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
-            shown = ", ".join(f"{n}={getattr(gains, n):.6g}" for n in names if n in ("setpoint_rad_s", "K_p", "K_i",
-                                                                                       "impedance_nm_s_rad"))
+            shown = ", ".join(f"{n}={getattr(gains, n):.6g}" for n in SHOWN if n in names)
             self.get_logger().info(f"{kind} ready: {shown}")
 
-        @staticmethod
-        def _check_timeout(v) -> float:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                raise ParameterError(f"parameter state_timeout_s={v!r}: expected a number > 0 s")
-            return float(v)
+        def _integral(self) -> str:
+            value = getattr(self.ctrl, "integral_nm", None)
+            return f" at {value:g} N·m" if isinstance(value, float) else ""
 
         def _on_set_parameters(self, parameters):
             changes = {p.name: _value(p.value) for p in parameters if p.name in names}
             try:
                 for p in parameters:
-                    if p.name == "state_timeout_s":
-                        self._check_timeout(p.value)
+                    if p.name in START_ONLY:
+                        raise ParameterError(f"parameter {p.name}: set at start only")
+                node_params = check_node_parameters({p.name: p.value for p in parameters
+                                                     if p.name in NODE_PARAMETERS})
                 gains = gains_type.from_mapping(changes, base=self.ctrl.gains) if changes else self.ctrl.gains
             except ParameterError as exc:
                 self.get_logger().warning(f"rejected parameter change: {exc}")
                 return self._SetParametersResult(successful=False, reason=str(exc))
-            for p in parameters:
-                if p.name == "state_timeout_s":
-                    self.state_timeout_s = float(p.value)
+            self.state_timeout_s = node_params.get("state_timeout_s", self.state_timeout_s)
             if changes:
                 self.ctrl.set_gains(gains)
                 self.get_logger().info("gains changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
             return self._SetParametersResult(successful=True)
 
         def _watch(self) -> None:
-            # only once the plant ran (a second, later state arrived), as pid_node
+            # only once the plant ran (a second, later state arrived): before, a plant that published its
+            # initial state and waits to be resumed is not silent
             if (not self.frozen and self.wall_last is not None and self.dt_last != math.inf
                     and time.monotonic() - self.wall_last > self.state_timeout_s):
                 self.frozen = True
                 self.get_logger().warning(
-                    f"no joint_states for {time.monotonic() - self.wall_last:.2f} s: integrator frozen "
-                    f"(last state t={self.t_last:.6f} s)")
+                    f"no joint_states for {time.monotonic() - self.wall_last:.2f} s: integrator frozen"
+                    f"{self._integral()} (last state t={self.t_last:.6f} s)")
 
         def _on_state(self, msg) -> None:
             if self.index is None or tuple(msg.name) != self._names:
@@ -194,7 +253,7 @@ def build_node(kind: str):
                 self.bad_states += 1
                 return
             t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            if not (math.isfinite(w_r) and math.isfinite(w_b) and math.isfinite(T_m)):
+            if not (math.isfinite(w_r) and math.isfinite(w_b) and (self._speeds_only or math.isfinite(T_m))):
                 self.bad_states += 1
                 self.get_logger().warning(f"non-finite state at t={t:.6f} s ignored", throttle_duration_sec=5.0)
                 return
@@ -205,11 +264,11 @@ def build_node(kind: str):
             elif self.frozen:
                 gap = t - self.t_last
                 if gap > 2.0 * self.dt_last:
-                    # the plant went on without us: the silent gap is not integrated (no wind-up);
-                    # a plant that was only paused continues with the next period as usual
+                    # the plant went on (or restarted) without us: the silent gap is not integrated (no
+                    # wind-up); a plant that was only paused continues with the next period as usual
                     self.ctrl.skip_gap()
                 self.get_logger().info(f"joint_states back at t={t:.6f} s after a {gap:.6f} s gap: "
-                                       f"controller resumes")
+                                       f"integrator resumes{self._integral()}")
             self.frozen = False
             repeated = t == self.t_last and self.answered
             if self.t_last is not None and t > self.t_last:
@@ -220,7 +279,10 @@ def build_node(kind: str):
                 # the plant re-sent a state (lockstep, late answer): the same answer again, nothing integrated
                 self.pub.publish(self.msg)
                 return
-            self.msg.data = float(self.ctrl.update(t, w_r, w_b, T_m))
+            if self._speeds_only:
+                self.msg.data = float(self.ctrl.update(t, w_r, w_b))
+            else:
+                self.msg.data = float(self.ctrl.update(t, w_r, w_b, T_m))
             self.answered = True
             self.pub.publish(self.msg)
 
@@ -228,7 +290,8 @@ def build_node(kind: str):
 
 
 def run(kind: str, argv: list[str]) -> int:
-    exe = node_name(kind) + "_node"
+    """Run the node of controller ``kind`` until SIGINT/SIGTERM; exit status 0, or 2 for bad input."""
+    exe = executable(kind)
     status = check_user_args(exe, argv, lambda: _help(kind))
     if status is not None:
         return status
@@ -236,10 +299,11 @@ def run(kind: str, argv: list[str]) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from drillstring_sim.plant_node import _stop_on_signals, default_localhost_discovery, make_executor
+    from drillstring_sim.plant_node import _stop_on_signals, default_localhost_discovery, make_executor, set_priority
 
     default_localhost_discovery()
     try:
+        # own SIGINT handling: the context stays valid for the last log line
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line
         print(f"{exe}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
@@ -254,6 +318,7 @@ def run(kind: str, argv: list[str]) -> int:
             return 2
         executor = make_executor()
         executor.add_node(node)
+        set_priority(node.realtime_priority, node.get_logger())
         stop = _stop_on_signals()
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
@@ -282,11 +347,11 @@ def stiff_pi_main(argv=None) -> int:
 
 
 def main(argv=None) -> int:
-    """``controller_node NAME [--ros-args ...]`` for any controller but pid (use pid_node)."""
+    """``controller_node NAME [--ros-args ...]``: the node of any controller (pid: as pid_node)."""
     argv = sys.argv if argv is None else argv
-    choices = [k for k in CONTROLLERS if k != "pid"]
+    choices = list(CONTROLLERS)
     if len(argv) < 2 or argv[1] in ("-h", "--help"):
-        print(f"usage: controller_node {{{','.join(choices)}}} [--ros-args ...]   (pid: use pid_node)")
+        print(f"usage: controller_node {{{','.join(choices)}}} [--ros-args ...]   (NAME --help: its parameters)")
         return 0 if len(argv) >= 2 else 2
     if argv[1] not in choices:
         print(f"controller_node: error: unknown controller {argv[1]!r} (one of: {', '.join(choices)})",

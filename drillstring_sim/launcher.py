@@ -332,17 +332,11 @@ def plan(args) -> dict:
     from drillstring_sim.plant_node import validate_node_parameters
 
     validate_node_parameters(node_only)
-    from drillstring_pid.pid_node import NODE_PARAMETERS as PID_NODE_PARAMETERS
+    from drillstring_pid.controller_node import NODE_PARAMETERS as CONTROLLER_NODE_PARAMETERS
+    from drillstring_pid.controller_node import check_node_parameters
 
-    pid_node_only = {k: overrides.get("pid", {}).pop(k) for k in list(overrides.get("pid", {}))
-                     if k in PID_NODE_PARAMETERS}
-    from drillstring_sim.plant_node import check_priority
-
-    if "realtime_priority" in pid_node_only:
-        check_priority(pid_node_only["realtime_priority"])
-    timeout = pid_node_only.get("state_timeout_s", 1.0)
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (math.isfinite(timeout) and timeout > 0):
-        raise ParameterError(f"parameter state_timeout_s={timeout!r}: expected a number > 0 s")
+    pid_node_only = check_node_parameters({k: overrides.get("pid", {}).pop(k) for k in list(overrides.get("pid", {}))
+                                           if k in CONTROLLER_NODE_PARAMETERS})
     case = load_case(args.case, overrides)
     clock = args.clock or case.section("plant").get("clock_mode") or "lockstep"
     controller = args.controller or case.controller
@@ -396,8 +390,7 @@ def plan(args) -> dict:
         atexit.register(shutil.rmtree, tmp, True)
         params_file = tmp / "params.yaml"
         write_params(case, params_file, duration, [controller])
-        ctrl_params = dict(pid_node_only)  # state_timeout_s, realtime_priority: the same node parameters
-        ctrl_params.pop("realtime_priority", None)
+        ctrl_params = dict(pid_node_only)  # state_timeout_s, realtime_priority...: the same node parameters
         if "command_timeout_s" in plant_params:
             ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
         procs.append((CONTROLLERS[controller][2], _node_argv(exe, params_file, ctrl_params), False))

@@ -128,6 +128,7 @@ def get_message(type_name: str):
 
 def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
     """The recorder node (rclpy must be initialised)."""
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -141,8 +142,11 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
             self.failed: set[str] = set()
             self.count = 0
             self.error: Exception | None = None
-            self.create_timer(args.discovery_period, self.discover)
-            self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.flush)
+            # wall-clock timers: with --use-sim-time a paused or stopped /clock must not stop discovery
+            # or the periodic flush that makes a killed recording recoverable
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(args.discovery_period, self.discover, clock=steady)
+            self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.flush, clock=steady)
             self.discover()
 
         def fail(self, exc: Exception) -> None:

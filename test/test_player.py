@@ -74,7 +74,9 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
     n = 400  # 4 s at 100 Hz
     sent = [serialize_message(Float64(data=float(i))) for i in range(n)]
     with BagWriter(src) as w:
-        w.add_topic(VEL, "std_msgs/msg/Float64", [Qos()])
+        # offered transient-local: the player publishes it so and the recorders subscribe so, and a
+        # message released before a recorder's side of the match is still delivered on the match
+        w.add_topic(VEL, "std_msgs/msg/Float64", [Qos(durability="transient_local")])
         for i, d in enumerate(sent):
             w.write(VEL, d, T0 + i * 10_000_000)
     env = ros_env()
@@ -95,13 +97,13 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
             assert not client.set_rate(-1.0).successful  # rejected, running value stays
             for _ in range(3):  # while paused: one message per call
                 assert client.trigger("/drillstring/player/play_next").success
-            live = out / "replayed_0.mcap"
 
-            def on_disk() -> int:  # VEL messages in the recorder's unfinished file (flushed every 0.25 s)
-                _, channels, messages, _, _ = bag_module._salvage_records(live)
+            def on_disk(live=out / "replayed_0.mcap") -> int:  # VEL messages in a recorder's unfinished
+                _, channels, messages, _, _ = bag_module._salvage_records(live)  # file (flushed every 0.25 s)
                 return sum(1 for m in messages if channels[m.channel_id].topic == VEL)
 
-            wait_for(lambda: on_disk() == 3, 10, interval=0.05, what="the 3 released messages recorded")
+            wait_for(lambda: on_disk() == 3 and on_disk(tmp_path / "simtime" / "simtime_0.mcap") == 3, 10,
+                     interval=0.05, what="the 3 released messages recorded by both recorders")
             t_check = time.monotonic()
             wait_for(lambda: time.monotonic() - t_check > 0.6, 5, what="0.6 s more of pause")
             assert on_disk() == 3, "published while paused"
@@ -182,8 +184,10 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
                             # replayed slower than recorded: the 0.2 s start-up pause of the lockstep
                             # handshake must not look like a dead plant (integrator freeze)
                             "-p", "state_timeout_s:=5.0",
-                            # its joint_states queue is 10 deep: on a loaded machine give it the CPU first
-                            "-p", "realtime_priority:=10"])
+                            # the replay comes bunched (the lockstep run's receive times, ~2 ms apart
+                            # at rate 0.2): a queue deep enough that a stall of the PID or of the
+                            # middleware (180 ms seen) loses no state, and the CPU first
+                            "-p", "state_queue_depth:=5000", "-p", "realtime_priority:=10"])
         wait_for(lambda: "Subscribed to topic" in procs.log("recorder"), 60, what="recorder sees the PID")
         player = procs.start("player", [executable("player"), str(bag_dir),
                                         "--topics", "/drillstring/joint_states", "/clock",

@@ -17,13 +17,18 @@ from drillstring_sim.bag import BagReader
 from rosutil import Processes, executable, ros_env, wait_for
 
 pytestmark = pytest.mark.ros
+VEL, JOINTS = "/drillstring/bit/velocity", "/drillstring/joint_states"
+PRIME_VEL = serialize_message(Float64(data=-1.0))
 
-# A publisher with the plant's kind of topics. argv: mode (count N | forever), rate [Hz].
+# A publisher with the plant's kind of topics. argv: mode (count N | forever), rate [Hz], and optionally
+# a go-file: until it exists, priming messages (velocity -1.0, a JointState named "prime") are sent, so
+# the test can see on disk that the recorder receives both reliable topics before the counted ones go
+# out (a publisher's matched count is only the writer's side of the match).
 PUBLISHER = r"""
-import sys, time
+import os, sys, time
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
@@ -39,6 +44,11 @@ pubs = (vel, stuck, joints)
 while not all(p.get_subscription_count() for p in pubs):
     rclpy.spin_once(node, timeout_sec=0.02)
 print("matched", time.time(), flush=True)
+if len(sys.argv) > 3:
+    while not os.path.exists(sys.argv[3]):
+        vel.publish(Float64(data=-1.0))
+        joints.publish(JointState(name=["prime"]))
+        rclpy.spin_once(node, timeout_sec=0.02)
 t0 = time.monotonic()
 i = 0
 n = int(mode) if mode != "forever" else None
@@ -50,7 +60,10 @@ while n is None or i < n:
     other.publish(Float64(data=-1.0))
     i += 1
     if n is not None and i == n // 2:
-        late = node.create_publisher(Float64, "/drillstring/late", 10)
+        # latched, so the recorder (which then subscribes transient-local) gets all 10 even if its
+        # side of the match comes after the writer's
+        late = node.create_publisher(Float64, "/drillstring/late",
+                                     QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     rclpy.spin_once(node, timeout_sec=0)
     time.sleep(max(0.0, t0 + i / rate - time.monotonic()))
 if late is not None:
@@ -71,7 +84,18 @@ def test_records_selected_topics_as_sent(tmp_path):
         rec = procs.start("recorder", [executable("recorder"), "-o", str(out)])
         rec2 = procs.start("recorder2", [executable("drillstring"), "record", "-o", str(only),
                                          "--topics", "/not_recorded"])
-        procs.start("pub", [sys.executable, "-c", PUBLISHER, str(n), "200"])
+        go = tmp_path / "go"
+        procs.start("pub", [sys.executable, "-c", PUBLISHER, str(n), "200", str(go)])
+        live = out / "run_0.mcap"
+
+        def primed() -> bool:  # both reliable topics' priming messages are in the recorder's live file
+            if not live.exists():
+                return False
+            _, channels, messages, _, _ = bag._salvage_records(live)
+            return {channels[m.channel_id].topic for m in messages} >= {VEL, JOINTS}
+
+        wait_for(primed, 60, interval=0.05, what="the recorder receiving the priming messages")
+        go.touch()
         wait_for(lambda: "done" in procs.log("pub"), 90, what="publisher done")
         # (the recorder takes what is queued when it is stopped, so nothing sent is cut off)
         rec.send_signal(signal.SIGTERM)
@@ -82,7 +106,7 @@ def test_records_selected_topics_as_sent(tmp_path):
     assert (out / "metadata.yaml").is_file()
     assert set(r.topics) == {"/drillstring/bit/velocity", "/drillstring/bit/stuck",
                              "/drillstring/joint_states", "/drillstring/late"}, procs.log("recorder")
-    vel = [m for m in r.messages(["/drillstring/bit/velocity"])]
+    vel = [m for m in r.messages([VEL]) if m.data != PRIME_VEL]
     assert [m.data for m in vel] == [serialize_message(Float64(data=float(i))) for i in range(n)]
     assert all(b.log_time_ns >= a.log_time_ns for a, b in zip(vel, vel[1:]))
     # the graph reports reliability/durability; history and depth are not discovered (as in rosbag2)
@@ -93,7 +117,8 @@ def test_records_selected_topics_as_sent(tmp_path):
     assert r.topics["/drillstring/bit/stuck"].message_count > 0
     assert r.topics["/drillstring/late"].message_count == 10
     assert r.topics["/drillstring/joint_states"].type_hash == bag.type_hash("sensor_msgs/msg/JointState")
-    js = [deserialize_message(m.data, JointState) for m in r.messages(["/drillstring/joint_states"])]
+    js = [deserialize_message(m.data, JointState) for m in r.messages([JOINTS])]
+    js = [m for m in js if m.name != ["prime"]]
     assert [m.position[0] for m in js] == [float(i) for i in range(n)]
     r2 = BagReader(only)
     # (the publisher does not wait for this recorder: its first messages may precede the match)
@@ -104,8 +129,8 @@ def test_records_selected_topics_as_sent(tmp_path):
 
     with AnyReader([out], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         values = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()
-                  if c.topic == "/drillstring/bit/velocity"]
-    assert values == [float(i) for i in range(n)]
+                  if c.topic == VEL]
+    assert values == [-1.0] * (len(values) - n) + [float(i) for i in range(n)]
 
 
 def test_existing_output_and_bad_options_are_one_line_errors(tmp_path):
