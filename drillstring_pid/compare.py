@@ -205,7 +205,7 @@ class Harness:
         from sensor_msgs.msg import JointState
         from std_srvs.srv import Trigger
 
-        from drillstring_sim.plant_node import make_executor
+        from drillstring_sim.node_runtime import make_executor
 
         self.context = Context()
         rclpy.init(context=self.context)

@@ -84,7 +84,7 @@ START_ONLY = ("state_queue_depth", "realtime_priority")
 
 def check_node_parameters(values: dict) -> dict:
     """Validated node parameters (not gains) of a controller node; ParameterError names the bad one."""
-    from drillstring_sim.plant_node import check_priority
+    from drillstring_sim.node_runtime import check_priority
 
     out = {}
     for name, v in values.items():
@@ -297,17 +297,14 @@ def run(kind: str, argv: list[str]) -> int:
         return status
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
 
-    from drillstring_sim.plant_node import _stop_on_signals, default_localhost_discovery, make_executor, set_priority
+    from drillstring_sim.node_runtime import (default_localhost_discovery, init_ros, make_executor, set_priority,
+                                              stop_on_signals)
 
     default_localhost_discovery()
-    try:
-        # own SIGINT handling: the context stays valid for the last log line
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line
-        print(f"{exe}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
-        return 2
+    status = init_ros(exe, argv)
+    if status is not None:
+        return status
     node = None
     try:
         Node = build_node(kind)
@@ -319,7 +316,7 @@ def run(kind: str, argv: list[str]) -> int:
         executor = make_executor()
         executor.add_node(node)
         set_priority(node.realtime_priority, node.get_logger())
-        stop = _stop_on_signals()
+        stop, _ = stop_on_signals()
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -176,7 +176,7 @@ class Monitor:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from drillstring_sim.plant_node import make_executor
+        from drillstring_sim.node_runtime import make_executor
 
         os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
         for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY"):

@@ -39,6 +39,8 @@ from drillstring_sim.parameters import UNITS as MODEL_UNITS
 from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import CHOICES, PlantSettings
 from drillstring_sim.node_args import check_user_args
+from drillstring_sim.node_runtime import (check_priority, default_localhost_discovery, init_ros, make_executor,
+                                          set_priority, stop_on_signals)
 
 MODEL_DESCRIPTIONS = {
     "J_r": "turntable (top-drive) moment of inertia",
@@ -806,15 +808,10 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from rclpy.signals import SignalHandlerOptions
-
     localhost = default_localhost_discovery()
-    try:
-        # own SIGINT handling: the context stays valid for the last log line
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line
-        print(f"plant_node: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
-        return 2
+    status = init_ros("plant_node", argv)
+    if status is not None:
+        return status
     node = None
     code = 0
     try:
@@ -832,7 +829,7 @@ def main(argv: list[str] | None = None) -> int:
         set_priority(node.realtime_priority, node.get_logger())
         gc.collect()
         gc.freeze()  # start-up objects leave the collector's generations: shorter pauses in the loop
-        node.run(executor, _stop_on_signals())
+        node.run(executor, stop_on_signals()[0])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -844,71 +841,6 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
-
-
-def default_localhost_discovery() -> bool:
-    """Localhost-only discovery unless the user configured discovery; True when this default was applied.
-
-    Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (and the same ``ROS_DOMAIN_ID``) to reach other machines.
-    """
-    import os
-
-    if any(k in os.environ for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")):
-        return False
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    return True
-
-
-def _stop_on_signals():
-    """SIGINT/SIGTERM set an event the loop polls (no KeyboardInterrupt inside an executor callback)."""
-    import signal
-    import threading
-
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    return stop
-
-
-def check_priority(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 99:
-        raise ParameterError(f"parameter realtime_priority={value!r}: expected an integer 0-99 (0: off)")
-    return value
-
-
-def set_priority(priority: int, logger) -> None:
-    """SCHED_FIFO at ``priority`` (if > 0); a refusal is logged, not fatal."""
-    if not priority:
-        return
-    import os
-
-    try:
-        # every thread of the process (the middleware's receive threads wake the loop)
-        for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
-            try:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-            except ProcessLookupError:
-                pass
-        logger.info(f"running with SCHED_FIFO priority {priority}")
-    except (OSError, AttributeError) as exc:
-        logger.warning(f"realtime_priority={priority}: SCHED_FIFO refused ({exc}); normal scheduling")
-
-
-def make_executor(context=None, kind: str = "events"):
-    """The events executor when this rclpy has it (faster spin_once), else the single-threaded one.
-
-    Only ``spin_once`` is used: this rclpy's ``EventsExecutor.spin()`` stalls after one callback.
-    """
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor(context=context)
-        except ImportError:  # pragma: no cover - older rclpy
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor(context=context)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
 import threading
 import time
@@ -34,6 +33,7 @@ import time
 from drillstring_sim import interfaces
 from drillstring_sim.bag import BagError, BagReader
 from drillstring_sim.errors import DrillstringError
+from drillstring_sim.node_args import parse_tool_args
 
 DEPTH = 1000
 
@@ -266,26 +266,22 @@ def make_node(reader: BagReader, args, stop: threading.Event):
 def main(argv: list[str] | None = None, prog: str = "player") -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser(prog).parse_args(remove_ros_args([prog, *argv])[1:])
+    from drillstring_sim.node_runtime import init_ros, restore_signals, stop_on_signals
+
+    argv, args = parse_tool_args(build_parser(prog), prog, argv)
     try:
         _check_args(args)
         reader = BagReader(args.bag)
     except DrillstringError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
     interrupted = threading.Event()
-
-    def on_signal(signum, _frame):
-        interrupted.set()
-        stop.set()
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=[prog, *argv], signal_handler_options=SignalHandlerOptions.NO)
+    stop, old = stop_on_signals(interrupted)  # stop: also set when playback ends
+    status = init_ros(prog, [prog, *argv])
+    if status is not None:
+        restore_signals(old)
+        return status
     node = None
     try:
         node = make_node(reader, args, stop)
@@ -324,8 +320,7 @@ def main(argv: list[str] | None = None, prog: str = "player") -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals(old)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ than that is kept and ``drillstring bag repair DIR`` finishes the bag.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 import time
@@ -29,6 +28,7 @@ import time
 from drillstring_sim import interfaces
 from drillstring_sim.bag import COMPRESSIONS, BagError, BagWriter, Qos
 from drillstring_sim.errors import DrillstringError
+from drillstring_sim.node_args import parse_tool_args
 
 DEFAULT_EXTRA_TOPICS = (interfaces.CLOCK, interfaces.DIAGNOSTICS)
 #: Subscriptions keep all samples (KEEP_ALL): a recorder that falls behind for a moment (a loaded
@@ -218,45 +218,34 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
     return Recorder()
 
 
-def make_executor(kind: str):
-    """rclpy's EventsExecutor (several times the message rate of the SingleThreadedExecutor)."""
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor()
-        except ImportError:
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor()
-
-
 def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser(prog).parse_args(remove_ros_args([prog, *argv])[1:])
+    from drillstring_sim.node_runtime import init_ros, make_executor, restore_signals, set_priority, stop_on_signals
+
+    argv, args = parse_tool_args(build_parser(prog), prog, argv)
     try:
         _check_args(args)
-        if args.output is None:
-            args.output = time.strftime("drillstring_%Y_%m_%d-%H_%M_%S")
+    except DrillstringError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    if args.output is None:
+        args.output = time.strftime("drillstring_%Y_%m_%d-%H_%M_%S")
+    stop, old = stop_on_signals()
+    extra = ["--ros-args", "-p", "use_sim_time:=true"] if args.use_sim_time else []
+    status = init_ros(prog, [prog, *argv, *extra])
+    if status is not None:
+        restore_signals(old)
+        return status
+    try:
         writer = BagWriter(args.output, compression=args.compression,
                            flush_interval_s=args.flush_interval, max_duration_s=args.max_bag_duration,
                            max_size_bytes=args.max_bag_size)
     except DrillstringError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        restore_signals(old)
         return 2
-    stop = threading.Event()
-
-    def on_signal(signum, _frame):
-        stop.set()
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    extra = ["--ros-args", "-p", "use_sim_time:=true"] if args.use_sim_time else []
-    rclpy.init(args=[prog, *argv, *extra], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = make_node(writer, args, stop)
@@ -264,12 +253,9 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
         log.info(f"Recording to '{writer.dir}'" + (" (all topics)" if args.all else
                  f" (topics {', '.join(args.topics)})" if args.topics else
                  " (/drillstring/*, /clock, /diagnostics)"))
-        executor = make_executor(args.executor)
+        executor = make_executor(kind=args.executor)
         executor.add_node(node)
-        if args.realtime_priority:
-            from drillstring_sim.plant_node import set_priority
-
-            set_priority(args.realtime_priority, log)
+        set_priority(args.realtime_priority, log)
         t_end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
         while not stop.is_set() and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.05)
@@ -305,8 +291,7 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
+        restore_signals(old)
 
 
 if __name__ == "__main__":

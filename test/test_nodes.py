@@ -223,6 +223,8 @@ def test_realtime_mode_paces_and_reports_diagnostics(tmp_path):
     (["plant_node", "--ros-args", "-p", "W_obb:=1.0"], "'W_obb'"),
     (["pid_node", "--ros-args", "-p", "K_p:=-1.0"], "K_p=-1.0"),
     (["pid_node", "--ros-args", "-p", "anti_windup:=sometimes"], "anti_windup='sometimes'"),
+    (["pid_node", "--ros-args", "-p", "state_queue_depth:=0"], "state_queue_depth=0"),
+    (["ztorque_node", "--ros-args", "-p", "realtime_priority:=100"], "realtime_priority=100"),
 ])
 def test_bad_parameter_at_start_exits_2_with_one_line(argv, needle):
     proc = subprocess.run([executable(argv[0]), *argv[1:]], env=node_env(), capture_output=True, text=True,
@@ -273,6 +275,10 @@ def test_parameters_are_validated_at_run_time(tmp_path):
             assert _get_param(listener, pid, "K_i") == 35.0
             (r,) = _set_params(listener, pid, K_i=20.0)
             assert r.successful and _get_param(listener, pid, "K_i") == 20.0
+            (r,) = _set_params(listener, pid, state_queue_depth=100)
+            assert not r.successful and "state_queue_depth: set at start only" in r.reason
+            (r,) = _set_params(listener, pid, state_timeout_s=0.0)
+            assert not r.successful and "state_timeout_s=0.0" in r.reason
             assert "rejected parameter change" in procs.log("plant")
     finally:
         listener.close()
@@ -331,7 +337,7 @@ def test_example_external_controller_drives_the_plant(tmp_path):
 
 
 def test_nodes_default_to_localhost_discovery(monkeypatch):
-    from drillstring_sim.plant_node import default_localhost_discovery
+    from drillstring_sim.node_runtime import default_localhost_discovery
 
     for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
         monkeypatch.delenv(key, raising=False)

@@ -143,7 +143,8 @@ def test_bad_options_and_bags_are_one_line_errors(tmp_path):
     env = ros_env()
     cases = [["play", str(REPO / "bags" / "fig12"), "--rate", "0"],
              ["play", str(REPO / "bags" / "fig12"), "--start-offset", "nan"],
-             ["play", str(tmp_path / "nothing")], ["play", str(REPO / "README.md")]]
+             ["play", str(tmp_path / "nothing")], ["play", str(REPO / "README.md")],
+             ["play", str(REPO / "bags" / "fig12"), "--ros-args", "--params-file", str(tmp_path / "none.yaml")]]
     for argv in cases:
         r = subprocess.run([executable("drillstring"), *argv], capture_output=True, text=True, timeout=30, env=env)
         assert r.returncode == 2 and "Traceback" not in r.stderr, (argv, r.stderr)

@@ -137,12 +137,13 @@ def test_existing_output_and_bad_options_are_one_line_errors(tmp_path):
     (tmp_path / "exists").mkdir()
     for argv in (["-o", str(tmp_path / "exists")], ["-o", str(tmp_path / "x"), "--flush-interval", "5"],
                  ["-o", str(tmp_path / "y"), "--topics", "relative"],
-                 ["-o", str(tmp_path / "z"), "--all", "--topics", "/a"]):
+                 ["-o", str(tmp_path / "z"), "--all", "--topics", "/a"],
+                 ["-o", str(tmp_path / "w"), "--ros-args", "-p"]):  # rcl's own argument parser
         r = subprocess.run([executable("recorder"), *argv], capture_output=True, text=True, timeout=30,
                            env=ros_env())
         assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not (tmp_path / "x").exists() and list((tmp_path / "exists").iterdir()) == []
+    assert not (tmp_path / "x").exists() and not (tmp_path / "w").exists() and list((tmp_path / "exists").iterdir()) == []
     h = subprocess.run([executable("recorder"), "--help"], capture_output=True, text=True, timeout=30)
     assert h.returncode == 0 and "--topics" in h.stdout and "/drillstring" in h.stdout
 
