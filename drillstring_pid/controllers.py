@@ -41,6 +41,7 @@ import numpy as np
 from drillstring_pid.pid import ANTI_WINDUP_MODES, PID, PIDGains
 from drillstring_sim.errors import ParameterError
 from drillstring_sim.parameters import PlantParameters
+from drillstring_sim.validation import as_numbers, reject_unknown, require, require_below
 
 _TABLE1 = PlantParameters()
 #: Default output limits: the plant's default command clamp, ±50 kN·m.
@@ -101,12 +102,6 @@ _ZT = ztorque_tuning()
 
 
 # -- gains -------------------------------------------------------------------
-def _number(name, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
-        raise ParameterError(f"parameter {name}={value!r}: expected a number")
-    return float(value)
-
-
 @dataclass(frozen=True)
 class SpeedPIGains:
     """A PI speed controller of the turntable (top drive); units in the names, SI.
@@ -127,28 +122,12 @@ class SpeedPIGains:
     _positive = ("tracking_time_s",)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "anti_windup":
-                if value not in ANTI_WINDUP_MODES:
-                    raise ParameterError(
-                        f"parameter anti_windup={value!r}: expected one of {', '.join(ANTI_WINDUP_MODES)}")
-                continue
-            object.__setattr__(self, f.name, _number(f.name, value))
-        for f in fields(self):
-            if f.name in ("anti_windup", "u_min_nm", "u_max_nm"):
-                continue
-            if not math.isfinite(getattr(self, f.name)):
-                raise ParameterError(f"parameter {f.name}={getattr(self, f.name)!r}: must be finite")
-        for name in self._nonneg:
-            if getattr(self, name) < 0:
-                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be >= 0")
-        for name in self._positive:
-            if getattr(self, name) <= 0:
-                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be > 0")
-        if not self.u_min_nm < self.u_max_nm:
-            raise ParameterError(
-                f"parameter u_min_nm={self.u_min_nm!r}: must be below u_max_nm={self.u_max_nm!r}")
+        as_numbers(self, {"anti_windup": ANTI_WINDUP_MODES})
+        infinite_ok = ("anti_windup", "u_min_nm", "u_max_nm")  # a choice, and limits that may be ±inf
+        require(self, [n for n in self.names() if n not in infinite_ok], "finite")
+        require(self, self._nonneg, ">= 0")
+        require(self, self._positive, "> 0")
+        require_below(self, "u_min_nm", "u_max_nm")
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -156,9 +135,7 @@ class SpeedPIGains:
 
     @classmethod
     def from_mapping(cls, values, *, base=None):
-        unknown = sorted(set(values) - set(cls.names()))
-        if unknown:
-            raise ParameterError(f"unknown {cls.kind} parameter {unknown[0]!r} (known: {', '.join(cls.names())})")
+        reject_unknown(f"{cls.kind} parameter", values, cls.names())
         return replace(base if base is not None else cls(), **dict(values))
 
     kind = "stiff-pi"
@@ -191,9 +168,7 @@ class ZTorqueGains(SpeedPIGains):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.band_low_hz < self.band_high_hz:
-            raise ParameterError(
-                f"parameter band_low_hz={self.band_low_hz!r}: must be below band_high_hz={self.band_high_hz!r}")
+        require_below(self, "band_low_hz", "band_high_hz")
 
 
 def stack_gains(gains_list) -> SimpleNamespace:

@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.validation import as_numbers, reject_unknown, require, require_below
 
 ANTI_WINDUP_MODES = ("none", "back_calculation", "conditional")
 
@@ -50,29 +51,12 @@ class PIDGains:
     derivative_filter_s: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "anti_windup":
-                if value not in ANTI_WINDUP_MODES:
-                    raise ParameterError(
-                        f"parameter anti_windup={value!r}: expected one of {', '.join(ANTI_WINDUP_MODES)}"
-                    )
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
-                raise ParameterError(f"parameter {f.name}={value!r}: expected a number")
-            object.__setattr__(self, f.name, float(value))
-        for name in ("K_p", "K_i", "K_d", "setpoint_rad_s", "tracking_time_s", "derivative_filter_s"):
-            if not math.isfinite(getattr(self, name)):
-                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be finite")
-        for name in ("K_p", "K_i", "K_d", "derivative_filter_s"):
-            if getattr(self, name) < 0:
-                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be >= 0")
+        as_numbers(self, {"anti_windup": ANTI_WINDUP_MODES})
+        require(self, ("K_p", "K_i", "K_d", "setpoint_rad_s", "tracking_time_s", "derivative_filter_s"), "finite")
+        require(self, ("K_p", "K_i", "K_d", "derivative_filter_s"), ">= 0")
         if self.tracking_time_s <= 0:
             raise ParameterError(f"parameter tracking_time_s={self.tracking_time_s!r}: must be > 0 s")
-        if not self.u_min_nm < self.u_max_nm:
-            raise ParameterError(
-                f"parameter u_min_nm={self.u_min_nm!r}: must be below u_max_nm={self.u_max_nm!r}"
-            )
+        require_below(self, "u_min_nm", "u_max_nm")
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -80,9 +64,7 @@ class PIDGains:
 
     @classmethod
     def from_mapping(cls, values, *, base: "PIDGains | None" = None) -> "PIDGains":
-        unknown = sorted(set(values) - set(cls.names()))
-        if unknown:
-            raise ParameterError(f"unknown PID parameter {unknown[0]!r} (known: {', '.join(cls.names())})")
+        reject_unknown("PID parameter", values, cls.names())
         return replace(base if base is not None else cls(), **dict(values))
 
 

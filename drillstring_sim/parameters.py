@@ -32,6 +32,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.validation import as_number, reject_unknown, require
 
 UNITS = {
     "J_r": "kg·m²",
@@ -78,26 +79,11 @@ class PlantParameters:
     v_f: float = 1.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(
-                    f"parameter {f.name}={value!r}: expected a number in {UNITS[f.name]}"
-                )
-            value = float(value)
-            if not math.isfinite(value):
-                raise ParameterError(f"parameter {f.name}={value!r}: must be finite")
-            object.__setattr__(self, f.name, value)
-        for name in ("J_r", "J_b", "k", "R_b", "D_v", "v_f"):
-            if getattr(self, name) <= 0.0:
-                raise ParameterError(
-                    f"parameter {name}={getattr(self, name)!r}: must be > 0 ({UNITS[name]})"
-                )
-        for name in ("c", "c_r", "c_b", "W_ob", "mu_sb", "mu_cb", "gamma"):
-            if getattr(self, name) < 0.0:
-                raise ParameterError(
-                    f"parameter {name}={getattr(self, name)!r}: must be >= 0 ({UNITS[name]})"
-                )
+        for name in self.names():
+            object.__setattr__(self, name, as_number(name, getattr(self, name), UNITS[name], nan=True))
+            require(self, (name,), "finite")
+        require(self, ("J_r", "J_b", "k", "R_b", "D_v", "v_f"), "> 0", UNITS)
+        require(self, ("c", "c_r", "c_b", "W_ob", "mu_sb", "mu_cb", "gamma"), ">= 0", UNITS)
         if self.mu_cb > self.mu_sb:
             raise ParameterError(
                 f"parameter mu_cb={self.mu_cb!r}: must not exceed mu_sb={self.mu_sb!r}"
@@ -115,12 +101,9 @@ class PlantParameters:
 
         Unknown names are an error unless ``ignore_unknown``.
         """
-        known = set(cls.names())
-        unknown = sorted(set(values) - known)
-        if unknown and not ignore_unknown:
-            raise ParameterError(
-                f"unknown model parameter {unknown[0]!r} (known: {', '.join(cls.names())})"
-            )
+        known = cls.names()
+        if not ignore_unknown:
+            reject_unknown("model parameter", values, known)
         base = base if base is not None else cls()
         return dataclasses.replace(base, **{k: v for k, v in values.items() if k in known})
 

@@ -6,10 +6,10 @@ node (which declares each of them as a ROS parameter).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.validation import as_numbers, reject_unknown, require
 
 CHOICES = {
     "drive_mode": ("torque", "velocity"),
@@ -34,20 +34,8 @@ class PlantSettings:
     max_torque_nm: float = 50000.0  # commands beyond ±this are clamped
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in CHOICES:
-                if value not in CHOICES[f.name]:
-                    raise ParameterError(
-                        f"parameter {f.name}={value!r}: expected one of {', '.join(CHOICES[f.name])}"
-                    )
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f"parameter {f.name}={value!r}: expected a finite number")
-            object.__setattr__(self, f.name, float(value))
-        for name in ("rate_hz", "max_step_s", "real_time_factor", "command_timeout_s", "max_torque_nm"):
-            if getattr(self, name) <= 0:
-                raise ParameterError(f"parameter {name}={getattr(self, name)!r}: must be > 0")
+        as_numbers(self, CHOICES, finite=True)
+        require(self, ("rate_hz", "max_step_s", "real_time_factor", "command_timeout_s", "max_torque_nm"), "> 0")
         if self.rate_hz > 1000.0:
             raise ParameterError(f"parameter rate_hz={self.rate_hz!r}: must be at most 1000 Hz")
         if abs(self.torque_nm) > self.max_torque_nm:
@@ -71,8 +59,7 @@ class PlantSettings:
     @classmethod
     def from_mapping(cls, values, *, base: "PlantSettings | None" = None,
                      ignore_unknown: bool = False) -> "PlantSettings":
-        known = set(cls.names())
-        unknown = sorted(set(values) - known)
-        if unknown and not ignore_unknown:
-            raise ParameterError(f"unknown plant setting {unknown[0]!r} (known: {', '.join(cls.names())})")
+        known = cls.names()
+        if not ignore_unknown:
+            reject_unknown("plant setting", values, known)
         return replace(base if base is not None else cls(), **{k: v for k, v in values.items() if k in known})

@@ -3,8 +3,8 @@
 import subprocess
 import sys
 
-CORE = ["drillstring_sim.parameters", "drillstring_sim.friction", "drillstring_sim.model",
-        "drillstring_sim.integrator", "drillstring_sim.simulation", "drillstring_sim.metrics",
+CORE = ["drillstring_sim.parameters", "drillstring_sim.validation", "drillstring_sim.friction",
+        "drillstring_sim.model", "drillstring_sim.integrator", "drillstring_sim.simulation", "drillstring_sim.metrics",
         "drillstring_sim.cases", "drillstring_sim.offline", "drillstring_sim.plant_settings",
         "drillstring_sim.sweep_batch", "drillstring_pid.pid", "drillstring_pid.controllers"]
 ROS = ["rclpy", "rosidl_runtime_py", "std_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs", "std_srvs"]
