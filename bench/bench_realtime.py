@@ -223,6 +223,32 @@ print(late[n // 2] * 1e3, late[int(n * 0.99)] * 1e3, late[-1] * 1e3, 100.0 * sum
     return {"p50": p50, "p99": p99, "max": mx, "late_pct": late, "n": n}
 
 
+def sleep_floor(seconds: float) -> dict:
+    """The machine's own floor: a bare Python loop (no ROS) sleeping to absolute 1 kHz deadlines.
+
+    Lateness as the plant counts it: a step that starts more than one period after its deadline is late.
+    """
+    code = f"""
+import time
+period, t0 = 0.001, time.monotonic()
+k, late = 0, []
+while time.monotonic() - t0 < {seconds}:
+    deadline = t0 + (k + 1) * period
+    rem = deadline - time.monotonic()
+    if rem > 0:
+        time.sleep(rem)
+    late.append(time.monotonic() - deadline)
+    k += 1
+late.sort()
+n = len(late)
+print(late[n // 2] * 1e3, late[int(n * 0.99)] * 1e3, late[-1] * 1e3, 100.0 * sum(x > period for x in late) / n, n)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=seconds + 60).stdout.split()
+    p50, p99, mx, late, n = map(float, out)
+    return {"p50": p50, "p99": p99, "max": mx, "late_pct": late, "n": n}
+
+
 def priority_allowed() -> bool:
     try:
         pid = os.fork()
@@ -241,6 +267,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="wall seconds per realtime run (default 60)")
     ap.add_argument("--quick", action="store_true", help="10 s realtime runs, shorter lockstep runs")
+    ap.add_argument("--repeats", type=int, default=3, help="realtime runs (with the sleep-loop floor) for the median")
     args = ap.parse_args(argv)
     seconds = 10.0 if args.quick else args.seconds
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
@@ -263,6 +290,20 @@ def main(argv=None) -> int:
         print(f"  {name:<28} {r['jitter_p50_ms']:7.3f} {r['jitter_p99_ms']:7.3f} {r['jitter_max_ms']:7.2f} "
               f"{r['late_pct']:7.3f} {r['rtt_p50_ms']:8.3f} {r['rtt_p99_ms']:8.3f} {r['on_time_pct']:9.2f} "
               f"{r['cpu_plant_pct']:8.1f}% {r['cpu_pid_pct']:7.1f}%", flush=True)
+    print(f"\nrepeats, events executor, normal scheduling, each followed by the machine's floor: a bare Python "
+          f"1 kHz sleep loop (no ROS), {seconds:g} s")
+    plant_late, floor_late = [], []
+    for i in range(args.repeats):
+        r = realtime(seconds, "events", 0)
+        f = sleep_floor(seconds)
+        plant_late.append(r["late_pct"])
+        floor_late.append(f["late_pct"])
+        print(f"  run {i + 1}: plant late {r['late_pct']:.3f} %, p99 {r['jitter_p99_ms']:.3f} ms | sleep loop late "
+              f"{f['late_pct']:.3f} %, p99 {f['p99']:.3f} ms, max {f['max']:.1f} ms | plant/floor late ratio "
+              f"{r['late_pct'] / f['late_pct'] if f['late_pct'] else float('inf'):.2f}", flush=True)
+    med = sorted(plant_late)[len(plant_late) // 2]
+    med_floor = sorted(floor_late)[len(floor_late) // 2]
+    print(f"  median: plant late {med:.3f} % (target < 0.1 %), sleep loop {med_floor:.3f} %")
     print(f"\nbaseline: a plain rclpy timer at 1 kHz (interval beyond 1 ms), {seconds:g} s, no ROS traffic")
     for executor in ("events", "single_threaded"):
         r = timer_baseline(seconds, executor)
