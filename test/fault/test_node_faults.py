@@ -138,13 +138,21 @@ def test_realtime_controller_killed_fallback_within_timeout_then_back(tmp_path):
     after = data[data[:, 0] > t_kill]
     zero = after[after[:, 5] == 0.0]
     assert len(zero), "command_fallback=zero: T_m = 0"
-    # realtime: simulated time runs with the wall clock; the fallback applies within command_timeout_s
-    # (plus the listener's lag behind the kill and one period)
-    assert zero[0, 0] - t_kill <= timeout_s + 0.15, f"fallback {zero[0, 0] - t_kill:.3f} s after the kill"
     assert np.all(data[data[:, 0] > t_back + 0.5][:, 5] != 0.0), "the returned controller drives again"
     # the bag holds every state the plant published, the fallback period included
     recorded = _bag_states(out)
     np.testing.assert_array_equal(np.unique(recorded[:, 0]), data[:, 0])
+    # when the fallback came, in the plant's own simulated time (realtime: it runs with the wall clock), so no
+    # listener lag enters: the live PID changes T_m every period, so the run of equal T_m before the zeros is
+    # its last command held through the silence, which must last command_timeout_s (and one period)
+    i_zero = int(np.searchsorted(data[:, 0], zero[0, 0]))
+    held = data[i_zero - 1, 5]
+    i_held = i_zero - 1
+    while data[i_held - 1, 5] == held:
+        i_held -= 1
+    silence = data[i_zero, 0] - data[i_held, 0]
+    assert zero[0, 0] > t_kill - 0.5 and 0.5 * timeout_s <= silence <= timeout_s + 0.05, (
+        f"last command held for {silence:.3f} s of simulated time before the fallback (timeout {timeout_s} s)")
     assert any(level == 1 and "command_fallback=zero" in msg for level, msg in _bag_diagnostics(out))
 
 
