@@ -299,7 +299,7 @@ def run(kind: str, argv: list[str]) -> int:
     from rclpy.executors import ExternalShutdownException
 
     from drillstring_sim.node_runtime import (default_localhost_discovery, init_ros, make_executor, set_priority,
-                                              stop_on_signals)
+                                              shutdown, stop_on_signals)
 
     default_localhost_discovery()
     status = init_ros(exe, argv)
@@ -326,8 +326,7 @@ def run(kind: str, argv: list[str]) -> int:
             from rclpy.duration import Duration
 
             node.pub.wait_for_all_acked(Duration(seconds=4))  # a recorder behind gets the last commands
-            node.destroy_node()
-        rclpy.try_shutdown()
+        shutdown(node)
     return 0
 
 

@@ -100,3 +100,14 @@ def make_executor(context=None, kind: str = "events"):
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor(context=context)
+
+
+def shutdown(node=None, old_signals: dict | None = None) -> None:
+    """Destroy ``node`` (if any), shut rclpy's default context down and put the replaced signal handlers back."""
+    import rclpy
+
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    if old_signals:
+        restore_signals(old_signals)

@@ -40,7 +40,7 @@ from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import CHOICES, PlantSettings
 from drillstring_sim.node_args import check_user_args
 from drillstring_sim.node_runtime import (check_priority, default_localhost_discovery, init_ros, make_executor,
-                                          set_priority, stop_on_signals)
+                                          set_priority, shutdown, stop_on_signals)
 
 MODEL_DESCRIPTIONS = {
     "J_r": "turntable (top-drive) moment of inertia",
@@ -838,8 +838,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"stopped at t={node.t:.6f} s after {node.steps_total} steps "
                 f"(late {node.late_steps}, rejected commands {node.rejected}, clamped {node.clamped})")
             node.flush(ACK_TIMEOUT_S)
-            node.destroy_node()
-        rclpy.try_shutdown()
+        shutdown(node)
     return code
 
 

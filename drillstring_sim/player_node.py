@@ -264,10 +264,9 @@ def make_node(reader: BagReader, args, stop: threading.Event):
 
 
 def main(argv: list[str] | None = None, prog: str = "player") -> int:
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from drillstring_sim.node_runtime import init_ros, restore_signals, stop_on_signals
+    from drillstring_sim.node_runtime import init_ros, restore_signals, shutdown, stop_on_signals
 
     argv, args = parse_tool_args(build_parser(prog), prog, argv)
     try:
@@ -316,11 +315,7 @@ def main(argv: list[str] | None = None, prog: str = "player") -> int:
                  f"{node.published} messages published")
         return 0
     finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        restore_signals(old)
+        shutdown(node, old)
 
 
 if __name__ == "__main__":

@@ -219,9 +219,8 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
 
 
 def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
-    import rclpy
-
-    from drillstring_sim.node_runtime import init_ros, make_executor, restore_signals, set_priority, stop_on_signals
+    from drillstring_sim.node_runtime import (init_ros, make_executor, restore_signals, set_priority, shutdown,
+                                              stop_on_signals)
 
     argv, args = parse_tool_args(build_parser(prog), prog, argv)
     try:
@@ -243,8 +242,7 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
                            max_size_bytes=args.max_bag_size)
     except DrillstringError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        restore_signals(old)
+        shutdown(None, old)
         return 2
     node = None
     try:
@@ -287,11 +285,7 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
             writer.close()
         except Exception as exc:  # noqa: BLE001 - report, never lose the traceback-free exit
             print(f"{prog}: error: finishing the bag failed: {exc}", file=sys.stderr)
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        restore_signals(old)
+        shutdown(node, old)
 
 
 if __name__ == "__main__":
