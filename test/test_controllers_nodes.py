@@ -1,4 +1,4 @@
-"""The controller nodes (softspeed_node, ztorque_node, stiff_pi_node): CLI, parameters, closed loop."""
+"""The controller nodes (pid_node, softspeed_node, ztorque_node, stiff_pi_node): CLI, parameters, closed loop."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 from rosutil import Processes, executable, ros_env, wait_for
 
-EXES = ("softspeed_node", "ztorque_node", "stiff_pi_node")
+EXES = ("pid_node", "softspeed_node", "ztorque_node", "stiff_pi_node")
 
 
 @pytest.mark.parametrize("exe", EXES)
@@ -34,6 +34,36 @@ def test_bad_parameter_is_one_line(exe, args, needle):
     assert len(out.stderr.strip().splitlines()) == 1
 
 
+class Probe:
+    """A test-local rclpy node (own context) that hands every joint_states message to ``on_state``."""
+
+    def __init__(self, on_state, depth: int):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+
+        self.env = ros_env()
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=int(self.env["ROS_DOMAIN_ID"]))
+        self.node = rclpy.create_node("test_probe", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.node.create_subscription(
+            JointState, "/drillstring/joint_states",
+            lambda m: on_state(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.velocity[1]), depth)
+
+    def spin_until(self, cond, timeout, what):
+        def step():
+            self.ex.spin_once(timeout_sec=0.05)
+            return cond()
+        return wait_for(step, timeout, interval=0.0, what=what)
+
+    def close(self):
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+
 def tail_mean(states, seconds):
     t_end = states[-1][0]
     tail = [w for t, w in states if t >= t_end - seconds]
@@ -43,30 +73,12 @@ def tail_mean(states, seconds):
 @pytest.mark.ros
 def test_closed_loop_and_run_time_parameters(tmp_path):
     """Lockstep loop: the bit follows the setpoint, a run-time change, a rejected bad value."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
-    from sensor_msgs.msg import JointState
 
-    env = ros_env()
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("test_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
     states = []
-    node.create_subscription(JointState, "/drillstring/joint_states",
-                             lambda m: states.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
-                                                      m.velocity[1])), 100)
-
-    def spin_until(cond, timeout, what):
-        def step():
-            ex.spin_once(timeout_sec=0.05)
-            return cond()
-        return wait_for(step, timeout, interval=0.0, what=what)
-
+    probe = Probe(lambda t, w_b: states.append((t, w_b)), 100)
+    node, spin_until, env = probe.node, probe.spin_until, probe.env
     try:
         with Processes(env, log_dir=tmp_path) as procs:
             procs.start("ctrl", [executable("ztorque_node"), "--ros-args", "-p", "setpoint_rad_s:=8.0"])
@@ -89,42 +101,23 @@ def test_closed_loop_and_run_time_parameters(tmp_path):
             assert abs(tail_mean(states, 10.0) - 10.0) < 0.2, procs.log("ctrl")
             assert "rejected parameter change" in procs.log("ctrl")
     finally:
-        node.destroy_node()
-        ctx.try_shutdown()
+        probe.close()
 
 
 @pytest.mark.ros
 def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
     """Paused past state_timeout_s, the node freezes, then resumes: the run equals the offline loop."""
     import numpy as np
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
 
     from drillstring_pid.controllers import ZTorque, ZTorqueGains
     from drillstring_sim.parameters import PlantParameters
     from drillstring_sim.simulation import simulate
 
-    env = ros_env()
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("test_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
     states = {}
-    node.create_subscription(JointState, "/drillstring/joint_states",
-                             lambda m: states.__setitem__(round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6),
-                                                          m.velocity[1]), 1000)
-    resume = node.create_client(Trigger, "/drillstring/plant/resume")
-
-    def spin_until(cond, timeout, what):
-        def step():
-            ex.spin_once(timeout_sec=0.05)
-            return cond()
-        return wait_for(step, timeout, interval=0.0, what=what)
-
+    probe = Probe(lambda t, w_b: states.__setitem__(round(t, 6), w_b), 1000)
+    spin_until, env = probe.spin_until, probe.env
+    resume = probe.node.create_client(Trigger, "/drillstring/plant/resume")
     try:
         with Processes(env, log_dir=tmp_path) as procs:
             procs.start("plant", [executable("plant_node"), "--ros-args", "-p", "clock_mode:=lockstep",
@@ -139,8 +132,7 @@ def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
             spin_until(fut.done, 10, "resume")
             spin_until(lambda: max(states) >= 6.0, 60, "6 s of simulated time")
     finally:
-        node.destroy_node()
-        ctx.try_shutdown()
+        probe.close()
     ref = simulate(PlantParameters(), 6.0, controller=ZTorque(ZTorqueGains(setpoint_rad_s=6.0)), dt=0.01)
     got = np.array([states[round(t, 6)] for t in ref.t])
     assert np.max(np.abs(got - ref.omega_b)) < 1e-9
