@@ -175,13 +175,17 @@ def _node_class():
                              reliability=ReliabilityPolicy.BEST_AVAILABLE,
                              durability=DurabilityPolicy.VOLATILE)
             self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
-            events = SubscriptionEventCallbacks(matched=self._on_matched)
+            def events(topic):  # every subscription logs its matches (our side of the match is complete)
+                return SubscriptionEventCallbacks(matched=lambda status: self._on_matched(topic, status))
+
             self.subs = [(self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos,
-                                                   event_callbacks=events), self._on_joint_state)]
+                                                   event_callbacks=events(interfaces.JOINT_STATES)),
+                          self._on_joint_state)]
             for quantity, (topic, kind) in STAMPLESS_TOPICS.items():
                 msg_type = Bool if kind == "bool" else Float64
                 cb = self._make_scalar_cb(quantity)
-                self.subs.append((self.create_subscription(msg_type, topic, cb, qos), cb))
+                self.subs.append((self.create_subscription(msg_type, topic, cb, qos, event_callbacks=events(topic)),
+                                  cb))
             self._warned_js = False
             self.flush_period_s = flush
             self.timer = self.create_timer(flush, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -246,11 +250,11 @@ def _node_class():
                 if self.received != last:
                     last, quiet_since = self.received, time.monotonic()
 
-        def _on_matched(self, status):
+        def _on_matched(self, topic, status):
             if status.current_count_change > 0:
-                self.get_logger().info(f"{interfaces.JOINT_STATES}: matched {status.current_count} publisher(s)")
+                self.get_logger().info(f"{topic}: matched {status.current_count} publisher(s)")
             elif status.current_count_change < 0:
-                self.get_logger().info(f"{interfaces.JOINT_STATES}: publisher gone ({status.current_count} left)")
+                self.get_logger().info(f"{topic}: publisher gone ({status.current_count} left)")
 
         def _on_joint_state(self, msg, info):
             self.received += 1

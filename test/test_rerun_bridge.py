@@ -4,7 +4,7 @@ Run as a script (``python test/test_rerun_bridge.py --publish ...``) this file
 is that publisher: it simulates a case offline on the core and publishes its
 rows on the contract's topics (joint_states first in each step, like the
 plant), so the bridge can be checked sample for sample against the
-simulation.  ``bench/bench_rerun.py`` uses the same publisher.
+simulation.  The fake plant starts once the bridge logged a match on every topic.
 """
 
 from __future__ import annotations
@@ -22,9 +22,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from drillstring_sim import interfaces  # noqa: E402
 from rosutil import Processes, executable, ros_env, wait_for  # noqa: E402
 
 SELF = Path(__file__).resolve()
+#: what the fake plant publishes (its publishers below)
+PUBLISHED_TOPICS = (interfaces.JOINT_STATES, interfaces.QUANTITY_TOPICS["alpha_b"], interfaces.QUANTITY_TOPICS["T_eb"],
+                    interfaces.STUCK, interfaces.TORQUE_CMD)
 
 
 def simulated(duration_s: float, dt: float, velocity_rad_s: float = 5.0):
@@ -35,8 +39,12 @@ def simulated(duration_s: float, dt: float, velocity_rad_s: float = 5.0):
     return simulate(PlantParameters(), duration_s, drive_mode="velocity", command=velocity_rad_s, dt=dt)
 
 
-def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_subs: int) -> int:
-    """Publish a simulation's rows on the contract's topics at ``rate_hz`` rows per wall second."""
+def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_subs: int, go: str | None) -> int:
+    """Publish a simulation's rows on the contract's topics at ``rate_hz`` rows per wall second.
+
+    Starts once every publisher has ``expect_subs`` matched subscriptions (the writer's side of the match) and
+    the file ``go`` exists (the test creates it once the bridge logged its side of every match).
+    """
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -59,7 +67,11 @@ def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_
             print("fake_plant: no subscriber", file=sys.stderr)
             return 1
         time.sleep(0.01)
-    time.sleep(0.3)  # let the subscriber's side of the match complete as well
+    while go is not None and not Path(go).exists():
+        if time.monotonic() > deadline:
+            print("fake_plant: no go", file=sys.stderr)
+            return 1
+        time.sleep(0.01)
     js = JointState()
     js.name = list(interfaces.JOINT_NAMES)
     f = Float64()
@@ -83,15 +95,25 @@ def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_
         if delay > 0:
             time.sleep(delay)
     print(f"fake_plant: published {len(t_ns)} rows in {time.perf_counter() - start:.3f} s", flush=True)
-    time.sleep(0.5)  # keep the writer alive while reliable samples are acknowledged
+    from rclpy.duration import Duration
+
+    for p in all_pubs:  # keep the writers alive until every reliable sample is acknowledged
+        p.wait_for_all_acked(Duration(seconds=5))
     node.destroy_node()
     rclpy.shutdown()
     return 0
 
 
-def start_publisher(procs: Processes, duration_s: float, dt: float, rate_hz: float, wait_s: float = 20.0):
-    return procs.start("fake_plant", [sys.executable, str(SELF), "--publish", "--duration", str(duration_s),
-                                      "--dt", str(dt), "--rate", str(rate_hz), "--wait", str(wait_s)])
+def start_publisher(procs: Processes, duration_s: float, dt: float, rate_hz: float, go: Path,
+                    wait_s: float = 30.0):
+    """The fake plant, started once the bridge has matched every one of its publishers."""
+    pub = procs.start("fake_plant", [sys.executable, str(SELF), "--publish", "--duration", str(duration_s),
+                                     "--dt", str(dt), "--rate", str(rate_hz), "--wait", str(wait_s), "--go", str(go)])
+    topics = PUBLISHED_TOPICS
+    wait_for(lambda: all(f"{t}: matched" in procs.log("bridge") for t in topics), wait_s,
+             what="the bridge matched on every topic")
+    go.touch()
+    return pub
 
 
 # --- tests ------------------------------------------------------------------------------------
@@ -118,7 +140,7 @@ def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
     with Processes(ros_env(), log_dir=tmp_path) as procs:
         bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out),
                                         "--ros-args", "-p", "flush_period_s:=0.05"])
-        pub = start_publisher(procs, DURATION, DT, RATE)
+        pub = start_publisher(procs, DURATION, DT, RATE, tmp_path / "go")
         assert pub.wait(timeout=60) == 0, procs.log("fake_plant")
         try:
             wait_for(lambda: _rows(out, "velocities/omega_b") >= n, 20, what=f"all {n} rows in the .rrd")
@@ -203,7 +225,7 @@ def test_connect_pushes_to_a_running_viewer_server(tmp_path):
         wait_for(lambda: _listening(port), 30, what="receiver listening")
         bridge = procs.start("bridge", [executable("rerun_bridge"), "--connect",
                                         f"rerun+http://127.0.0.1:{port}/proxy"])
-        pub = start_publisher(procs, duration, dt, RATE)
+        pub = start_publisher(procs, duration, dt, RATE, tmp_path / "go")
         assert pub.wait(timeout=60) == 0, procs.log("fake_plant")
         wait_for(lambda: "published" in procs.log("fake_plant"), 10, what="publisher done")
         bridge.send_signal(signal.SIGINT)
@@ -254,5 +276,6 @@ if __name__ == "__main__":
     ap.add_argument("--rate", type=float, default=RATE)
     ap.add_argument("--wait", type=float, default=20.0)
     ap.add_argument("--subscribers", type=int, default=1)
+    ap.add_argument("--go", default=None)
     a = ap.parse_args()
-    sys.exit(publish(a.duration, a.dt, a.rate, a.wait, a.subscribers))
+    sys.exit(publish(a.duration, a.dt, a.rate, a.wait, a.subscribers, a.go))

@@ -55,7 +55,7 @@ def test_killed_bridge_leaves_readable_prefix(tmp_path):
     with Processes(ros_env(), log_dir=tmp_path) as procs:
         bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out),
                                         "--ros-args", "-p", "flush_period_s:=0.05"])
-        start_publisher(procs, duration, dt, rate)
+        start_publisher(procs, duration, dt, rate, tmp_path / "go")
         wait_for(lambda: _rows(out, "velocities/omega_b") >= 200, 30, what="some rows in the .rrd")
         bridge.send_signal(signal.SIGKILL)
         bridge.wait(timeout=10)
