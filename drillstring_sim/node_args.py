@@ -25,14 +25,18 @@ def check_user_args(exe: str, argv: list[str], help_text: Callable[[], str]) -> 
     return None
 
 
-def parse_tool_args(parser, prog: str, argv: list[str] | None):
-    """``(argv, args)`` of a tool with an argparse interface (recorder, player): the arguments before
-    and around ``--ros-args`` parsed by ``parser``, the ROS arguments left for ``rclpy.init``."""
+def parse_tool_args(parse: Callable[[list[str]], object], prog: str, argv: list[str] | None):
+    """``(argv, args)`` of a tool with an argparse interface (recorder, player, rerun_bridge).
+
+    ``parse`` (e.g. ``parser.parse_args``) gets the arguments around ``--ros-args``; the ROS arguments
+    stay in ``argv`` for ``rclpy.init``.  A malformed ``--ros-args`` part: one error line, exit status 2.
+    """
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         own = remove_ros_args([prog, *argv])[1:]
     except Exception as exc:  # noqa: BLE001 - rcl's argument parser: a bad --ros-args part, one line
-        parser.exit(2, f"{prog}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}\n")
-    return argv, parser.parse_args(own)
+        print(f"{prog}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
+        raise SystemExit(2) from None
+    return argv, parse(own)

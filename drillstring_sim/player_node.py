@@ -268,7 +268,7 @@ def main(argv: list[str] | None = None, prog: str = "player") -> int:
 
     from drillstring_sim.node_runtime import init_ros, restore_signals, shutdown, stop_on_signals
 
-    argv, args = parse_tool_args(build_parser(prog), prog, argv)
+    argv, args = parse_tool_args(build_parser(prog).parse_args, prog, argv)
     try:
         _check_args(args)
         reader = BagReader(args.bag)

@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
     from drillstring_sim.node_runtime import (init_ros, make_executor, restore_signals, set_priority, shutdown,
                                               stop_on_signals)
 
-    argv, args = parse_tool_args(build_parser(prog), prog, argv)
+    argv, args = parse_tool_args(build_parser(prog).parse_args, prog, argv)
     try:
         _check_args(args)
     except DrillstringError as exc:

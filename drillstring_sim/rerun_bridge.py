@@ -303,26 +303,21 @@ def _node_class():
 
 
 def main(argv: list[str] | None = None) -> int:
-    import signal
-    import threading
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
-
     from drillstring_sim.errors import DrillstringError
+    from drillstring_sim.node_args import parse_tool_args
+    from drillstring_sim.node_runtime import init_ros, restore_signals, shutdown, stop_on_signals
 
-    argv = sys.argv[1:] if argv is None else list(argv)
-    own = remove_ros_args(["rerun_bridge", *argv])[1:]
     try:
-        args = parse_args(own)
+        argv, args = parse_tool_args(parse_args, "rerun_bridge", argv)
     except DrillstringError as exc:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
     # Our own SIGINT/SIGTERM handling: stop spinning, take what DDS already delivered, then close.
-    stop = threading.Event()
-    rclpy.init(args=["rerun_bridge", *argv], signal_handler_options=SignalHandlerOptions.NO)
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop, previous = stop_on_signals()
+    status = init_ros("rerun_bridge", ["rerun_bridge", *argv])
+    if status is not None:
+        restore_signals(previous)
+        return status
     node = None
     try:
         node = _node_class()()  # validates the ROS parameters before any file is touched
@@ -343,12 +338,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         if node is not None:
             node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        shutdown(node, previous)
     return 0
 
 

@@ -186,7 +186,8 @@ def test_bad_arguments_give_one_line_and_status_2(tmp_path):
                        (["--connect", "http://x"], "http://x"),
                        (["--save", str(tmp_path / "a.rrd"), "--ros-args", "-p", "flush_period_s:=-1.0"], "-1.0"),
                        (["--save", str(tmp_path / "b.rrd"), "--ros-args", "-p", "flush_period_s:=abc"], "abc"),
-                       (["--save", str(tmp_path / "c.rrd"), "--ros-args", "-p", "queue_depth:=0"], "queue_depth")]:
+                       (["--save", str(tmp_path / "c.rrd"), "--ros-args", "-p", "queue_depth:=0"], "queue_depth"),
+                       (["--save", str(tmp_path / "a.rrd"), "--ros-args", "-p"], "trailing -p")]:
         p = subprocess.run([executable("rerun_bridge"), *argv], capture_output=True, text=True, timeout=60,
                            env=ros_env())
         assert p.returncode == 2, (argv, p.stderr)
