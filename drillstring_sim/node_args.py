@@ -16,7 +16,12 @@ def check_user_args(exe: str, argv: list[str], help_text: Callable[[], str]) -> 
     if "--ros-args" in user_args:
         user_args = user_args[:user_args.index("--ros-args")]
     if any(a in ("-h", "--help") for a in user_args):
-        print(help_text())
+        try:
+            print(help_text(), flush=True)
+        except BrokenPipeError:  # `plant_node --help | head`: the reader left, not an error
+            import os
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     if user_args:
         print(f"{exe}: error: unexpected argument {user_args[0]!r} (ROS arguments go after --ros-args; "

@@ -136,3 +136,12 @@ def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
     ref = simulate(PlantParameters(), 6.0, controller=ZTorque(ZTorqueGains(setpoint_rad_s=6.0)), dt=0.01)
     got = np.array([states[round(t, 6)] for t in ref.t])
     assert np.max(np.abs(got - ref.omega_b)) < 1e-9
+
+
+@pytest.mark.parametrize("exe", ["plant_node", "pid_node"])
+def test_help_into_a_pipe_closed_early_is_quiet(exe):
+    """``plant_node --help | head -1``: the reader leaving is not an error (no BrokenPipeError traceback)."""
+    p = subprocess.Popen([executable(exe), "--help"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # gone before the node prints its help
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=30) == 0 and "Traceback" not in err, err
