@@ -66,10 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         if name in ("record", "play", "bag"):
             return int(module.main([name, *rest]) or 0)
         return int(module.main(rest) or 0)
-    except DrillstringError as exc:
-        print(f"drillstring {name}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except (DrillstringError, OSError) as exc:
         print(f"drillstring {name}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -331,10 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         while not stop.is_set():
             node.spin_once(executor, timeout_sec=0.1)
         node.drain(executor)
-    except DrillstringError as exc:
-        print(f"rerun_bridge: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except (DrillstringError, OSError) as exc:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
     finally:
