@@ -10,6 +10,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=["drillstring_sim", "drillstring_sim.*", "drillstring_pid", "drillstring_pid.*"]),
+    package_data={"drillstring_sim": ["fastdds_profile.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -99,6 +99,10 @@ def run_environment(base: dict[str, str] | None = None) -> dict[str, str]:
         env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() % 100))
     if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in env and "ROS_LOCALHOST_ONLY" not in env:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from drillstring_sim.node_runtime import FASTDDS_PROFILE, PROFILE_VARIABLES
+
+    if not any(k in env for k in PROFILE_VARIABLES):  # also for an external controller: a short lease
+        env.update({k: FASTDDS_PROFILE for k in PROFILE_VARIABLES})
     env.setdefault("PYTHONUNBUFFERED", "1")
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env
@@ -176,10 +180,10 @@ class Monitor:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from drillstring_sim.node_runtime import make_executor
+        from drillstring_sim.node_runtime import PROFILE_VARIABLES, make_executor
 
         os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-        for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY"):
+        for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", *PROFILE_VARIABLES):
             if key in env:
                 os.environ[key] = env[key]
         self.rclpy = rclpy

@@ -28,6 +28,30 @@ def default_localhost_discovery() -> bool:
     return True
 
 
+#: drillstring's default Fast DDS participant profile (short lease: a killed peer is dropped within 2 s)
+FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds_profile.xml")
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def default_fastdds_profile() -> bool:
+    """Use :data:`FASTDDS_PROFILE` unless the user gave Fast DDS a profiles file; True when applied.
+
+    Other RMW implementations ignore the variable.
+    """
+    if any(k in os.environ for k in PROFILE_VARIABLES) or not os.path.isfile(FASTDDS_PROFILE):
+        return False
+    for k in PROFILE_VARIABLES:
+        os.environ[k] = FASTDDS_PROFILE
+    return True
+
+
+def default_ros_environment() -> bool:
+    """The middleware defaults of every drillstring node: localhost-only discovery unless configured
+    (returned: True when that default was applied) and :func:`default_fastdds_profile`."""
+    default_fastdds_profile()
+    return default_localhost_discovery()
+
+
 def stop_on_signals(*also: threading.Event) -> tuple[threading.Event, dict]:
     """SIGINT/SIGTERM set an event the loop polls (no KeyboardInterrupt inside an executor callback).
 

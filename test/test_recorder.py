@@ -171,4 +171,5 @@ def test_write_failure_stops_with_one_error_and_keeps_what_was_written(tmp_path)
     report = bag.repair(out)
     js = [deserialize_message(m.data, JointState) for m in BagReader(out).messages(["/drillstring/joint_states"])]
     index = [int(m.position[0]) for m in js]
-    assert report.messages > 100 and index == list(range(len(index)))
+    # consecutive: nothing lost in between (the first few may precede the recorder's side of the match)
+    assert report.messages > 100 and index == list(range(index[0], index[0] + len(index))), index[:20]

@@ -249,3 +249,43 @@ def test_controllers_warn_of_silence_only_once_the_plant_ran(tmp_path):
                 wait_for(lambda: "integrator frozen" in procs.log(name), 10.0, what=f"{name}: integrator frozen")
     finally:
         listener.close()
+
+
+def test_controller_killed_repeatedly_each_new_one_drives_within_seconds(tmp_path):
+    """SIGKILL the controller three times: each new one drives the realtime plant within 6 s.
+
+    A killed participant stays matched until its lease expires, and until then a new subscriber of the
+    plant got no states at all (with Fast DDS's default lease: about 6 s after one kill, longer after
+    several). The nodes' default Fast DDS profile (a 2 s lease) bounds that.
+    """
+    env = node_env()
+    for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        env.pop(k, None)
+        if os.environ.get("DRILLSTRING_TEST_PROFILE"):  # to see the failure without the default profile
+            env[k] = os.environ["DRILLSTRING_TEST_PROFILE"]
+    listener = Listener(env)
+
+    def torque() -> float:
+        with listener.lock:
+            return listener.states[-1][5] if listener.states else float("nan")
+
+    took = []
+    try:
+        with Processes(env, tmp_path) as procs:
+            procs.start("plant", plant_argv("clock_mode:=realtime", "rate_hz:=100.0", "command_timeout_s:=0.3"))
+            wait_for(lambda: listener.last_t() >= 0.5, 30.0, interval=0.05, what="the plant running")
+            for i in range(4):
+                wait_for(lambda: torque() == 0.0, 10.0, interval=0.01, what="T_m = 0 (open loop or fallback)")
+                w0 = time.monotonic()
+                pid = procs.start(f"pid{i}", pid_argv())
+                wait_for(lambda: (lambda u: u == u and u != 0.0)(torque()), 30.0, interval=0.01,
+                         what=f"controller {i} driving")  # (u == u: not NaN, a state has arrived)
+                took.append(time.monotonic() - w0)
+                if i < 3:
+                    os.kill(pid.pid, signal.SIGKILL)
+                    pid.wait()
+    finally:
+        listener.close()
+    print("s from start to driving:", [round(t, 2) for t in took])
+    # the first start includes discovery from scratch; every later one comes after a SIGKILL
+    assert all(t <= 6.0 for t in took), f"s from start to driving: {[round(t, 2) for t in took]}"
