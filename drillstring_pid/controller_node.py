@@ -50,6 +50,8 @@ DESCRIPTIONS = {
     "correction_limit_rad_s": "largest speed correction |Omega_ref - Omega| [rad/s]",
 }
 SUMMARY = {
+    "pid": "The paper's PID (eq. 21): U = K_p (Omega - omega_b) + K_i int(Omega - omega_r) dt "
+           "+ K_d (omega_r - omega_b)",
     "softspeed": "SoftSpeed-style PI speed controller, impedance-matched: K_p = sqrt(k J_b), K_i = J_r k/J_b",
     "ztorque": "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta",
     "stiff-pi": "stiff PI speed controller (industry baseline), bandwidth 1 Hz on Table 1",
@@ -65,11 +67,6 @@ PID_DESCRIPTIONS = {
     "anti_windup": DESCRIPTIONS["anti_windup"],
     "tracking_time_s": DESCRIPTIONS["tracking_time_s"],
     "derivative_filter_s": "time constant of the low-pass on the derivative term [s] (0: none)",
-}
-SUMMARY = {
-    "pid": "The paper's PID (eq. 21): U = K_p (Omega - omega_b) + K_i int(Omega - omega_r) dt "
-           "+ K_d (omega_r - omega_b)",
-    **SUMMARY,
 }
 #: what the "ready" log line shows
 SHOWN = ("setpoint_rad_s", "K_p", "K_i", "K_d", "impedance_nm_s_rad")

@@ -1,6 +1,6 @@
 """Start-up and shutdown helpers every executable of the ROS shell shares.
 
-Discovery default, signal handling, rclpy initialisation with a one-line
+Discovery and Fast DDS profile defaults, signal handling, rclpy initialisation with a one-line
 error, the executor choice and SCHED_FIFO.  rclpy is imported inside the
 functions, so importing this module costs nothing.
 """

@@ -1,7 +1,8 @@
 """Helpers for tests that start ROS 2 processes.
 
 Every test that starts nodes takes an environment from :func:`ros_env` (a
-unique ``ROS_DOMAIN_ID`` and localhost-only discovery), starts processes with
+unique ``ROS_DOMAIN_ID``, localhost-only discovery and the nodes' Fast DDS
+profile), starts processes with
 :class:`Processes` (which always stops them, SIGINT first) and waits on
 conditions with :func:`wait_for` (a deadline, never a bare sleep).
 """
@@ -72,6 +73,11 @@ def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"
+    # the nodes' short participant lease for every process a test starts (test-local publishers too):
+    # a killed one is dropped from its domain within 2 s, before the id is handed to another test
+    from drillstring_sim.node_runtime import FASTDDS_PROFILE, PROFILE_VARIABLES
+
+    env.update({k: FASTDDS_PROFILE for k in PROFILE_VARIABLES})
     env.update(extra)
     return env
 
