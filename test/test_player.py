@@ -87,20 +87,24 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
             rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", VEL, "/clock"])
             # a second recorder stamps with the player's /clock (bag time) instead of wall time
             rec_sim = procs.start("recorder_sim", [executable("recorder"), "-o", str(tmp_path / "simtime"),
-                                                   "--topics", VEL, "--use-sim-time"])
+                                                   "--topics", VEL, "/clock", "--use-sim-time"])
             player = procs.start("player", [executable("drillstring"), "play", str(src), "--clock", "50",
                                             "--start-paused"])
             assert client.trigger("/drillstring/player/is_paused").success
             wait_for(lambda: procs.log("recorder").count("Subscribed to topic") == 2
-                     and "Subscribed to topic" in procs.log("recorder_sim"), 60,
+                     and procs.log("recorder_sim").count("Subscribed to topic") == 2, 60,
                      what="recorders subscribed to the player's topics")
             assert not client.set_rate(-1.0).successful  # rejected, running value stays
             for _ in range(3):  # while paused: one message per call
                 assert client.trigger("/drillstring/player/play_next").success
 
-            def on_disk(live=out / "replayed_0.mcap") -> int:  # VEL messages in a recorder's unfinished
-                _, channels, messages, _, _ = bag_module._salvage_records(live)  # file (flushed every 0.25 s)
-                return sum(1 for m in messages if channels[m.channel_id].topic == VEL)
+            def on_disk(live=out / "replayed_0.mcap", topic=VEL) -> int:  # messages in a recorder's
+                _, channels, messages, _, _ = bag_module._salvage_records(live)  # unfinished file (flushed
+                return sum(1 for m in messages if channels[m.channel_id].topic == topic)  # every 0.25 s)
+
+            # the sim-time recorder has /clock (its stamps are bag time from now on)
+            wait_for(lambda: on_disk(tmp_path / "simtime" / "simtime_0.mcap", "/clock") > 0, 20, interval=0.05,
+                     what="/clock at the sim-time recorder")
 
             wait_for(lambda: on_disk() == 3 and on_disk(tmp_path / "simtime" / "simtime_0.mcap") == 3, 10,
                      interval=0.05, what="the 3 released messages recorded by both recorders")
@@ -120,7 +124,7 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
             assert rec_sim.wait(timeout=20) == 0, procs.log("recorder_sim")
     finally:
         client.close()
-    sim = list(BagReader(tmp_path / "simtime").messages())
+    sim = list(BagReader(tmp_path / "simtime").messages([VEL]))
     assert len(sim) == n
     # stamped in bag time (not wall time): with the latest 50 Hz /clock tick, which at rate 4 is up to
     # 80 ms of bag time old, plus the delivery lag of /clock against the data (scaled by the rate)

@@ -77,10 +77,28 @@ while rclpy.ok():
 """
 
 
+def _publishers(env, topics) -> dict:
+    """Who publishes ``topics`` in the domain of ``env`` now (for a failure message)."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("recorder_test_graph", context=ctx)
+    try:
+        wait_for(lambda: node.get_topic_names_and_types(), 3.0, what="graph")
+        return {t: [(i.node_namespace, i.node_name) for i in node.get_publishers_info_by_topic(t)] for t in topics}
+    except AssertionError:
+        return {}
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
+
+
 def test_records_selected_topics_as_sent(tmp_path):
     out, only = tmp_path / "run", tmp_path / "only"
     n = 200
-    with Processes(ros_env(), log_dir=tmp_path) as procs:
+    env = ros_env()
+    with Processes(env, log_dir=tmp_path) as procs:
         rec = procs.start("recorder", [executable("recorder"), "-o", str(out)])
         rec2 = procs.start("recorder2", [executable("drillstring"), "record", "-o", str(only),
                                          "--topics", "/not_recorded"])
@@ -105,7 +123,8 @@ def test_records_selected_topics_as_sent(tmp_path):
     r = BagReader(out)  # finished: summary and metadata.yaml exist
     assert (out / "metadata.yaml").is_file()
     assert set(r.topics) == {"/drillstring/bit/velocity", "/drillstring/bit/stuck",
-                             "/drillstring/joint_states", "/drillstring/late"}, procs.log("recorder")
+                             "/drillstring/joint_states", "/drillstring/late"}, (procs.log("recorder"),
+                                                                                 _publishers(env, r.topics))
     vel = [m for m in r.messages([VEL]) if m.data != PRIME_VEL]
     assert [m.data for m in vel] == [serialize_message(Float64(data=float(i))) for i in range(n)]
     assert all(b.log_time_ns >= a.log_time_ns for a, b in zip(vel, vel[1:]))
