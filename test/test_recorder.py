@@ -122,9 +122,13 @@ def test_records_selected_topics_as_sent(tmp_path):
         assert rec2.wait(timeout=20) == 0, procs.log("recorder2")
     r = BagReader(out)  # finished: summary and metadata.yaml exist
     assert (out / "metadata.yaml").is_file()
-    assert set(r.topics) == {"/drillstring/bit/velocity", "/drillstring/bit/stuck",
-                             "/drillstring/joint_states", "/drillstring/late"}, (procs.log("recorder"),
-                                                                                 _publishers(env, r.topics))
+    expected = {"/drillstring/bit/velocity", "/drillstring/bit/stuck", "/drillstring/joint_states",
+                "/drillstring/late"}
+    # A reused domain id can still hold a dead process's endpoints (seen: a torque_cmd "publisher" of an
+    # unknown node): the recorder rightly subscribes to it, and records nothing from it.
+    extra = set(r.topics) - expected
+    assert expected <= set(r.topics) and all(t.startswith("/drillstring/") and r.topics[t].message_count == 0
+                                             for t in extra), (procs.log("recorder"), _publishers(env, r.topics))
     vel = [m for m in r.messages([VEL]) if m.data != PRIME_VEL]
     assert [m.data for m in vel] == [serialize_message(Float64(data=float(i))) for i in range(n)]
     assert all(b.log_time_ns >= a.log_time_ns for a, b in zip(vel, vel[1:]))
