@@ -97,8 +97,11 @@ class Diagnostics:
     def close(self):
         self.stop = True
         self.thread.join(5)
+        self.ex.remove_node(self.node)
+        self.ex.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
+        self.context.destroy()
 
 
 def start(argv, env, log):

@@ -59,9 +59,12 @@ class Probe:
             return cond()
         return wait_for(step, timeout, interval=0.0, what=what)
 
-    def close(self):
+    def close(self):  # as test_nodes.Listener.close: nothing of this node outlives the test
+        self.ex.remove_node(self.node)
+        self.ex.shutdown()
         self.node.destroy_node()
         self.ctx.try_shutdown()
+        self.ctx.destroy()
 
 
 def tail_mean(states, seconds):

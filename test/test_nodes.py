@@ -117,8 +117,14 @@ class Listener:
     def close(self):
         self._stop = True
         self.thread.join(timeout=5)
+        # the executor lets go of the node first, and the context is destroyed, not only shut down:
+        # otherwise the node's endpoints (the controller's torque_cmd publisher) outlive the test in its
+        # domain id, as a publisher of an unknown node, until this object happens to be collected
+        self.executor.remove_node(self.node)
+        self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
+        self.context.destroy()
 
 
 def plant_argv(*params: str, params_file: str | None = FIG12) -> list[str]:
@@ -346,3 +352,29 @@ def test_nodes_default_to_localhost_discovery(monkeypatch):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
     assert default_localhost_discovery() is False
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+
+
+def test_a_closed_listener_leaves_nothing_in_its_domain():
+    """Listener.close (every node test uses it) takes the node's endpoints out of the domain at once:
+    a torque_cmd publisher left behind (the executor still holding the node) showed up in later tests
+    that reused the id."""
+    import rclpy
+
+    env = node_env()
+    Listener(env, controller=lambda row: 0.0).close()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    probe = rclpy.create_node("leak_probe", context=ctx)
+    try:
+        seen = []
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:  # discovery of anything left would take well under 2 s here
+            seen = probe.get_publishers_info_by_topic(ifc.TORQUE_CMD)
+            if seen:
+                break
+            time.sleep(0.05)
+        assert not seen, [(i.node_namespace, i.node_name) for i in seen]
+    finally:
+        probe.destroy_node()
+        ctx.try_shutdown()
+        ctx.destroy()

@@ -67,6 +67,7 @@ class Client:
     def close(self):
         self.node.destroy_node()
         self.rclpy.shutdown(context=self.ctx)
+        self.ctx.destroy()  # the participant goes now (nothing of it left in this domain id)
 
 
 def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):

@@ -92,6 +92,7 @@ def _publishers(env, topics) -> dict:
     finally:
         node.destroy_node()
         ctx.try_shutdown()
+        ctx.destroy()
 
 
 def test_records_selected_topics_as_sent(tmp_path):
@@ -124,8 +125,8 @@ def test_records_selected_topics_as_sent(tmp_path):
     assert (out / "metadata.yaml").is_file()
     expected = {"/drillstring/bit/velocity", "/drillstring/bit/stuck", "/drillstring/joint_states",
                 "/drillstring/late"}
-    # A reused domain id can still hold a dead process's endpoints (seen: a torque_cmd "publisher" of an
-    # unknown node): the recorder rightly subscribes to it, and records nothing from it.
+    # A reused domain id can still hold a dead process's endpoints (seen before test_nodes.Listener.close
+    # was fixed: a torque_cmd "publisher" of an unknown node): subscribed to, nothing recorded from it.
     extra = set(r.topics) - expected
     assert expected <= set(r.topics) and all(t.startswith("/drillstring/") and r.topics[t].message_count == 0
                                              for t in extra), (procs.log("recorder"), _publishers(env, r.topics))
