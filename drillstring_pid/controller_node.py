@@ -295,10 +295,10 @@ def run(kind: str, argv: list[str]) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from drillstring_sim.node_runtime import (default_ros_environment, init_ros, make_executor, set_priority,
+    from drillstring_sim.node_runtime import (default_localhost_discovery, init_ros, make_executor, set_priority,
                                               shutdown, stop_on_signals)
 
-    default_ros_environment()
+    default_localhost_discovery()
     status = init_ros(exe, argv)
     if status is not None:
         return status

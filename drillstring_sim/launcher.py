@@ -99,10 +99,9 @@ def run_environment(base: dict[str, str] | None = None) -> dict[str, str]:
         env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() % 100))
     if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in env and "ROS_LOCALHOST_ONLY" not in env:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from drillstring_sim.node_runtime import FASTDDS_PROFILE, PROFILE_VARIABLES
+    from drillstring_sim.node_runtime import default_fastdds_profile
 
-    if not any(k in env for k in PROFILE_VARIABLES):  # also for an external controller: a short lease
-        env.update({k: FASTDDS_PROFILE for k in PROFILE_VARIABLES})
+    default_fastdds_profile(env)  # also for an external controller: the short lease
     env.setdefault("PYTHONUNBUFFERED", "1")
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env

@@ -33,23 +33,15 @@ FASTDDS_PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fast
 PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
-def default_fastdds_profile() -> bool:
-    """Use :data:`FASTDDS_PROFILE` unless the user gave Fast DDS a profiles file; True when applied.
-
-    Other RMW implementations ignore the variable.
+def default_fastdds_profile(env=None) -> bool:
+    """Point ``env`` (default: this process's environment) at :data:`FASTDDS_PROFILE` unless the user
+    gave Fast DDS a profiles file; True when applied.  Other RMW implementations ignore the variables.
     """
-    if any(k in os.environ for k in PROFILE_VARIABLES) or not os.path.isfile(FASTDDS_PROFILE):
+    env = os.environ if env is None else env
+    if any(k in env for k in PROFILE_VARIABLES) or not os.path.isfile(FASTDDS_PROFILE):
         return False
-    for k in PROFILE_VARIABLES:
-        os.environ[k] = FASTDDS_PROFILE
+    env.update({k: FASTDDS_PROFILE for k in PROFILE_VARIABLES})
     return True
-
-
-def default_ros_environment() -> bool:
-    """The middleware defaults of every drillstring node: localhost-only discovery unless configured
-    (returned: True when that default was applied) and :func:`default_fastdds_profile`."""
-    default_fastdds_profile()
-    return default_localhost_discovery()
 
 
 def stop_on_signals(*also: threading.Event) -> tuple[threading.Event, dict]:
@@ -72,13 +64,15 @@ def restore_signals(old: dict) -> None:
 
 
 def init_ros(exe: str, args: list[str]) -> int | None:
-    """``rclpy.init`` with our own signal handling (the context stays valid for the last log line).
+    """``rclpy.init`` with our own signal handling (the context stays valid for the last log line) and
+    :func:`default_fastdds_profile` (every executable's participant gets the short lease).
 
     Returns None, or 2 after printing one error line (a bad ``--ros-args`` or params file).
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    default_fastdds_profile()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl argument/params-file errors: one line

@@ -39,7 +39,7 @@ from drillstring_sim.parameters import UNITS as MODEL_UNITS
 from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import CHOICES, PlantSettings
 from drillstring_sim.node_args import check_user_args
-from drillstring_sim.node_runtime import (check_priority, default_ros_environment, init_ros, make_executor,
+from drillstring_sim.node_runtime import (check_priority, default_localhost_discovery, init_ros, make_executor,
                                           set_priority, shutdown, stop_on_signals)
 
 MODEL_DESCRIPTIONS = {
@@ -808,7 +808,7 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    localhost = default_ros_environment()
+    localhost = default_localhost_discovery()
     status = init_ros("plant_node", argv)
     if status is not None:
         return status

@@ -266,8 +266,7 @@ def make_node(reader: BagReader, args, stop: threading.Event):
 def main(argv: list[str] | None = None, prog: str = "player") -> int:
     from rclpy.executors import SingleThreadedExecutor
 
-    from drillstring_sim.node_runtime import (default_fastdds_profile, init_ros, restore_signals, shutdown,
-                                              stop_on_signals)
+    from drillstring_sim.node_runtime import init_ros, shutdown, stop_on_signals
 
     argv, args = parse_tool_args(build_parser(prog).parse_args, prog, argv)
     try:
@@ -277,12 +276,10 @@ def main(argv: list[str] | None = None, prog: str = "player") -> int:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     interrupted = threading.Event()
-    default_fastdds_profile()  # a short participant lease, as the nodes (docs/interfaces.md)
-    stop, old = stop_on_signals(interrupted)  # stop: also set when playback ends
     status = init_ros(prog, [prog, *argv])
     if status is not None:
-        restore_signals(old)
         return status
+    stop, old = stop_on_signals(interrupted)  # stop: also set when playback ends
     node = None
     try:
         node = make_node(reader, args, stop)

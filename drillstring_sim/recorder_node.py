@@ -219,8 +219,7 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
 
 
 def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
-    from drillstring_sim.node_runtime import (default_fastdds_profile, init_ros, make_executor, restore_signals,
-                                              set_priority, shutdown, stop_on_signals)
+    from drillstring_sim.node_runtime import init_ros, make_executor, set_priority, shutdown, stop_on_signals
 
     argv, args = parse_tool_args(build_parser(prog).parse_args, prog, argv)
     try:
@@ -230,13 +229,11 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
         return 2
     if args.output is None:
         args.output = time.strftime("drillstring_%Y_%m_%d-%H_%M_%S")
-    default_fastdds_profile()  # a short participant lease, as the nodes (docs/interfaces.md)
-    stop, old = stop_on_signals()
     extra = ["--ros-args", "-p", "use_sim_time:=true"] if args.use_sim_time else []
     status = init_ros(prog, [prog, *argv, *extra])
     if status is not None:
-        restore_signals(old)
         return status
+    stop, old = stop_on_signals()
     try:
         writer = BagWriter(args.output, compression=args.compression,
                            flush_interval_s=args.flush_interval, max_duration_s=args.max_bag_duration,

@@ -305,8 +305,7 @@ def _node_class():
 def main(argv: list[str] | None = None) -> int:
     from drillstring_sim.errors import DrillstringError
     from drillstring_sim.node_args import parse_tool_args
-    from drillstring_sim.node_runtime import (default_fastdds_profile, init_ros, restore_signals, shutdown,
-                                              stop_on_signals)
+    from drillstring_sim.node_runtime import init_ros, shutdown, stop_on_signals
 
     try:
         argv, args = parse_tool_args(parse_args, "rerun_bridge", argv)
@@ -314,12 +313,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rerun_bridge: error: {exc}", file=sys.stderr)
         return 2
     # Our own SIGINT/SIGTERM handling: stop spinning, take what DDS already delivered, then close.
-    default_fastdds_profile()  # a short participant lease, as the nodes (docs/interfaces.md)
-    stop, previous = stop_on_signals()
     status = init_ros("rerun_bridge", ["rerun_bridge", *argv])
     if status is not None:
-        restore_signals(previous)
         return status
+    stop, previous = stop_on_signals()
     node = None
     try:
         node = _node_class()()  # validates the ROS parameters before any file is touched

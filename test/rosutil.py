@@ -75,9 +75,9 @@ def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"
     # the nodes' short participant lease for every process a test starts (test-local publishers too):
     # a killed one is dropped from its domain within 2 s, before the id is handed to another test
-    from drillstring_sim.node_runtime import FASTDDS_PROFILE, PROFILE_VARIABLES
+    from drillstring_sim.node_runtime import default_fastdds_profile
 
-    env.update({k: FASTDDS_PROFILE for k in PROFILE_VARIABLES})
+    default_fastdds_profile(env)
     env.update(extra)
     return env
 

@@ -269,6 +269,10 @@ def test_controller_killed_repeatedly_each_new_one_drives_within_seconds(tmp_pat
         with listener.lock:
             return listener.states[-1][5] if listener.states else float("nan")
 
+    def driven() -> bool:  # a state has arrived (not NaN) and its T_m is a command, not the zero fallback
+        u = torque()
+        return u == u and u != 0.0
+
     took = []
     try:
         with Processes(env, tmp_path) as procs:
@@ -278,8 +282,7 @@ def test_controller_killed_repeatedly_each_new_one_drives_within_seconds(tmp_pat
                 wait_for(lambda: torque() == 0.0, 10.0, interval=0.01, what="T_m = 0 (open loop or fallback)")
                 w0 = time.monotonic()
                 pid = procs.start(f"pid{i}", pid_argv())
-                wait_for(lambda: (lambda u: u == u and u != 0.0)(torque()), 30.0, interval=0.01,
-                         what=f"controller {i} driving")  # (u == u: not NaN, a state has arrived)
+                wait_for(driven, 30.0, interval=0.01, what=f"controller {i} driving")
                 took.append(time.monotonic() - w0)
                 if i < 3:
                     os.kill(pid.pid, signal.SIGKILL)
