@@ -2,9 +2,10 @@
 
 One node class for every controller, the paper's PID included, with one topic
 contract (``docs/interfaces.md``): subscribe ``/drillstring/joint_states``,
-publish one ``/drillstring/turntable/torque_cmd`` per state received, computed
-with the state's header stamp as the controller's time, so the loop is exact
-in lockstep and in realtime alike.  Inputs: ω_r, ω_b (velocities) and T_m (the
+publish one stamped command on ``/drillstring/joint_command`` per state received
+(``sensor_msgs/JointState``, joint ``turntable``, effort = the motor torque,
+``header.stamp`` = the state's stamp), computed with the state's stamp as the
+controller's time, so the loop is exact in lockstep and in realtime alike.  Inputs: ω_r, ω_b (velocities) and T_m (the
 turntable effort, the torque in force).  Every gains field is a ROS
 parameter, changeable at run time (validated: a bad value is rejected with
 the reason and the running value stays).  ``use_sim_time`` defaults to true.
@@ -16,7 +17,8 @@ Executables (``setup.py``): ``pid_node`` (node ``/drillstring/pid``, module
 the case-file section, so ``--params-file config/CASE.yaml`` configures it.
 
 Stale input: when no state arrives for ``state_timeout_s`` of wall-clock
-time (plant died or paused) the integrator is frozen (the gap is not
+time (plant died; a plant that announced a pause or the end of its run on
+``/diagnostics`` is not silent) the integrator is frozen (the gap is not
 integrated, so no wind-up) and the loop resumes bumplessly with the next
 state; a stamp that goes backwards (plant ``~/reset``) resets the
 controller.  A repeated state (same stamp: the lockstep plant re-sending)
@@ -75,8 +77,10 @@ NODE_PARAMETERS = {
     "state_queue_depth": (10, "joint_states subscription depth (keep last; at start only): raise it to "
                               "answer every state of a bunched replay"),
     "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; at start only)"),
+    "stats_file": ("", "at exit, write the number of commands published to this JSON file ('': none; at start "
+                       "only)"),
 }
-START_ONLY = ("state_queue_depth", "realtime_priority")
+START_ONLY = ("state_queue_depth", "realtime_priority", "stats_file")
 
 
 def check_node_parameters(values: dict) -> dict:
@@ -94,6 +98,8 @@ def check_node_parameters(values: dict) -> dict:
                 raise ParameterError(f"parameter state_queue_depth={v!r}: expected an integer 1-100000")
         elif name == "realtime_priority":
             v = check_priority(v)
+        elif name == "stats_file" and not isinstance(v, str):
+            raise ParameterError(f"parameter stats_file={v!r}: expected a file path ('' for none)")
         out[name] = v
     return out
 
@@ -127,7 +133,8 @@ def _help(kind: str) -> str:
     lines += ["  use_sim_time             true       (default true here)", "",
               f"subscribes {ifc.JOINT_STATES} (sensor_msgs/JointState: velocity omega_r, omega_b"
               + ("" if kind == "pid" else "; turntable effort T_m") + ")",
-              f"publishes  {ifc.TORQUE_CMD} (std_msgs/Float64, N·m)", "",
+              f"publishes  {ifc.JOINT_COMMAND} (sensor_msgs/JointState: joint {ifc.COMMAND_JOINT}, effort N·m, "
+              "header.stamp = the state's)", "",
               f"example: {exe} --ros-args --params-file config/fig12.yaml -p setpoint_rad_s:=5.0"
               + (" -p state_queue_depth:=1000" if kind == "pid" else "")]
     return "\n".join(lines)
@@ -147,7 +154,7 @@ def build_node(kind: str):
     from rclpy.parameter import Parameter
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
+    from diagnostic_msgs.msg import DiagnosticArray
 
     cls, gains_type, name = CONTROLLERS[kind]
     names = gains_type.names()
@@ -182,11 +189,17 @@ def build_node(kind: str):
             self._speeds_only = getattr(self.ctrl, "speeds_only", False)
             self._SetParametersResult = SetParametersResult
             self.add_on_set_parameters_callback(self._on_set_parameters)
-            self.pub = self.create_publisher(Float64, ifc.TORQUE_CMD, deep)
+            self.pub = self.create_publisher(JointState, ifc.JOINT_COMMAND, deep)
+            self.stats_file = node_params["stats_file"]
+            self.published = 0
+            self.plant_paused = False  # the plant announced a pause (or the end of its run): silence expected
+            self.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diagnostics, 10)
             states_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=node_params["state_queue_depth"],
                                     reliability=ReliabilityPolicy.RELIABLE)
             self.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, states_qos)
-            self.msg = Float64()
+            self.msg = JointState()
+            self.msg.name = [ifc.COMMAND_JOINT]
+            self.msg.effort = [0.0]
             self._names: tuple = ()
             self.index: tuple[int, int] | None = None
             self.t_last: float | None = None
@@ -224,12 +237,36 @@ def build_node(kind: str):
         def _watch(self) -> None:
             # only once the plant ran (a second, later state arrived): before, a plant that published its
             # initial state and waits to be resumed is not silent
-            if (not self.frozen and self.wall_last is not None and self.dt_last != math.inf
-                    and time.monotonic() - self.wall_last > self.state_timeout_s):
+            if (not self.frozen and not self.plant_paused and self.wall_last is not None
+                    and self.dt_last != math.inf and time.monotonic() - self.wall_last > self.state_timeout_s):
                 self.frozen = True
                 self.get_logger().warning(
                     f"no joint_states for {time.monotonic() - self.wall_last:.2f} s: integrator frozen"
                     f"{self._integral()} (last state t={self.t_last:.6f} s)")
+
+        def _on_diagnostics(self, msg) -> None:
+            plant = f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}"
+            for status in msg.status:
+                if status.name == plant:
+                    values = {kv.key: kv.value for kv in status.values}
+                    self.plant_paused = values.get("paused") == "true"
+
+        def _answer(self, stamp, repeat: bool = False) -> None:
+            self.msg.header.stamp = stamp
+            self.pub.publish(self.msg)
+            self.published += not repeat  # a repeat is the same message again (recorded once)
+
+        def write_stats(self) -> None:
+            if not self.stats_file:
+                return
+            import json
+
+            data = {"node": f"{ifc.NAMESPACE}/{name}", "published": {ifc.JOINT_COMMAND: self.published}}
+            try:
+                with open(self.stats_file, "w", encoding="utf-8") as f:
+                    json.dump(data, f, indent=1)
+            except OSError as exc:
+                self.get_logger().error(f"stats_file {self.stats_file!r}: {exc}")
 
         def _on_state(self, msg) -> None:
             if self.index is None or tuple(msg.name) != self._names:
@@ -267,6 +304,7 @@ def build_node(kind: str):
                 self.get_logger().info(f"joint_states back at t={t:.6f} s after a {gap:.6f} s gap: "
                                        f"integrator resumes{self._integral()}")
             self.frozen = False
+            self.plant_paused = False
             repeated = t == self.t_last and self.answered
             if self.t_last is not None and t > self.t_last:
                 self.dt_last = t - self.t_last
@@ -274,14 +312,14 @@ def build_node(kind: str):
             self.wall_last = time.monotonic()
             if repeated:
                 # the plant re-sent a state (lockstep, late answer): the same answer again, nothing integrated
-                self.pub.publish(self.msg)
+                self._answer(msg.header.stamp, repeat=True)
                 return
             if self._speeds_only:
-                self.msg.data = float(self.ctrl.update(t, w_r, w_b))
+                self.msg.effort[0] = float(self.ctrl.update(t, w_r, w_b))
             else:
-                self.msg.data = float(self.ctrl.update(t, w_r, w_b, T_m))
+                self.msg.effort[0] = float(self.ctrl.update(t, w_r, w_b, T_m))
             self.answered = True
-            self.pub.publish(self.msg)
+            self._answer(msg.header.stamp)
 
     return ControllerNode
 
@@ -322,7 +360,11 @@ def run(kind: str, argv: list[str]) -> int:
         if node is not None:
             from rclpy.duration import Duration
 
-            node.pub.wait_for_all_acked(Duration(seconds=4))  # a recorder behind gets the last commands
+            if not node.pub.wait_for_all_acked(Duration(seconds=4)):  # a recorder behind gets the last commands
+                node.get_logger().warning(f"{ifc.JOINT_COMMAND}: not acknowledged within 4 s by every one of its "
+                                          f"{node.pub.get_subscription_count()} subscriber(s): some of the last "
+                                          f"commands may be missing there")
+            node.write_stats()
         shutdown(node)
     return 0
 

@@ -11,6 +11,12 @@ PID_NODE = "pid"
 JOINT_STATES = "/drillstring/joint_states"  # sensor_msgs/msg/JointState, every control period
 JOINT_NAMES = ("turntable", "bit")  # position rad, velocity rad/s, effort N·m (T_m; T_fb)
 
+#: The stamped command: sensor_msgs/msg/JointState, name [turntable], effort [T_m N·m] (torque drive) or
+#: velocity [omega_r rad/s] (velocity drive), header.stamp = the stamp of the joint_states it answers.
+JOINT_COMMAND = "/drillstring/joint_command"
+COMMAND_JOINT = "turntable"
+
+#: The plain commands (no stamp): the simplest hook, e.g. ``ros2 topic pub``.
 TORQUE_CMD = "/drillstring/turntable/torque_cmd"  # std_msgs/msg/Float64 [N·m]
 VELOCITY_CMD = "/drillstring/turntable/velocity_cmd"  # std_msgs/msg/Float64 [rad/s]
 
@@ -34,6 +40,7 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray, 1 Hz
 
 TYPES = {
     JOINT_STATES: "sensor_msgs/msg/JointState",
+    JOINT_COMMAND: "sensor_msgs/msg/JointState",
     TORQUE_CMD: "std_msgs/msg/Float64",
     VELOCITY_CMD: "std_msgs/msg/Float64",
     STUCK: "std_msgs/msg/Bool",

@@ -219,8 +219,11 @@ class LoopStatistics:
         """The window's counts and a warning when re-sends were needed in more than 1 % of its steps."""
         w, self.window = self.window, self._zero()
         warning = None
-        if w["resends"] and w["resends"] > self.WARN_RESEND_FRACTION * max(w["steps"], 1):
+        if w["resends"] and not w["steps"]:
+            warning = (f"lockstep: no step in the last window, {w['resends']} state re-sends: the controller's "
+                       f"answer is late")
+        elif w["resends"] > self.WARN_RESEND_FRACTION * w["steps"]:
             warning = (f"lockstep: {w['resends']} state re-sends in {w['steps']} steps "
-                       f"({w['resends'] / max(w['steps'], 1):.1%}) in the last window: answers are late, "
-                       f"the loop waits {w['answer_wait_s']:.2f} s for answers")
+                       f"({w['resends'] / w['steps']:.1%}) in the last window: answers are late, "
+                       f"the loop waited {w['answer_wait_s']:.2f} s for answers")
         return w, warning

@@ -25,8 +25,10 @@ Run ``plant_node --help`` for the parameters.
 from __future__ import annotations
 
 import bisect
+import collections
 import gc
 import itertools
+import json
 import math
 import sys
 import time
@@ -37,6 +39,7 @@ from drillstring_sim.integrator import advance, classify
 from drillstring_sim.model import outputs
 from drillstring_sim.parameters import UNITS as MODEL_UNITS
 from drillstring_sim.parameters import PlantParameters
+from drillstring_sim.plant_loop import LatestCommand, Lockstep, LoopStatistics, PacingSchedule, stamp_ns, time_to_ns
 from drillstring_sim.plant_settings import CHOICES, PlantSettings
 from drillstring_sim.node_args import check_user_args
 from drillstring_sim.node_runtime import (check_priority, default_localhost_discovery, init_ros, make_executor,
@@ -86,13 +89,17 @@ NODE_PARAMETERS = {
     "lockstep_give_up_s": (10.0, "lockstep: wall-clock silence of the controller after which the plant stops "
                                  "waiting and applies command_fallback at real-time pace [s] (a shorter silence "
                                  "only delays the step; no publisher on the command topic: at once)"),
+    "wait_for_subscribers": (0, "before the first state: wait until every published stream has at least this "
+                                "many subscribers matched (e.g. 1 for a recorder), at most 30 s"),
+    "stats_file": ("", "at exit, write the number of messages published per topic to this JSON file "
+                       "('': none; drillstring bag verify compares it with a bag)"),
 }
 EXECUTORS = ("events", "single_threaded")
-START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode")  # clock_mode: sets the QoS
-ACK_TIMEOUT_S = 4.0  # at shutdown: wait this long for subscribers to acknowledge what was published [s]
-SYNC_REPUBLISH_S = 0.1  # lockstep handshake: re-publish the waiting state this often [s]
-SYNC_GRACE_S = 0.2  # lockstep handshake: drain answers to duplicates this long [s]
+START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode", "wait_for_subscribers", "stats_file")  # clock_mode: sets the QoS
+ACK_TIMEOUT_S = 12.0  # at shutdown: wait this long for subscribers to acknowledge what was published [s]
 RESEND_AFTER_S = 0.1  # lockstep: re-send the waiting state when its answer is this late, and this often [s]
+DRAIN_S = 0.02  # lockstep, plain command after a re-send: answers to the copies are swallowed this long [s]
+SUBSCRIBER_WAIT_S = 30.0  # wait_for_subscribers: longest wait before the first state [s]
 STREAM_DEPTH = 10000  # history of the per-period topics (10 s at 1 kHz)
 JITTER_BIN_S = 10e-6
 JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
@@ -124,7 +131,9 @@ def _help() -> str:
         "",
         f"publishes  {ifc.JOINT_STATES} (sensor_msgs/JointState, joints turntable, bit), the Float64",
         f"           quantities under {ifc.NAMESPACE}/, {ifc.STUCK}, {ifc.CLOCK}, {ifc.DIAGNOSTICS} (1 Hz)",
-        f"subscribes {ifc.TORQUE_CMD} [N·m], {ifc.VELOCITY_CMD} [rad/s] (std_msgs/Float64)",
+        f"subscribes {ifc.JOINT_COMMAND} (sensor_msgs/JointState: joint {ifc.COMMAND_JOINT}, effort [N·m] or",
+        "           velocity [rad/s], header.stamp = the stamp of the state it answers),",
+        f"           {ifc.TORQUE_CMD} [N·m], {ifc.VELOCITY_CMD} [rad/s] (std_msgs/Float64, unstamped)",
         "services   ~/reset ~/pause ~/resume ~/step ~/reset_statistics (std_srvs/Trigger)",
         "",
         "example: plant_node --ros-args --params-file config/fig12.yaml -p clock_mode:=lockstep",
@@ -151,6 +160,11 @@ def validate_node_parameters(values: dict) -> dict:
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x >= 0):
         raise ParameterError(f"parameter pause_at_s={x!r}: expected a number >= 0 s (0: never)")
     v["pause_at_s"] = float(x)
+    n = v["wait_for_subscribers"]
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise ParameterError(f"parameter wait_for_subscribers={n!r}: expected an integer >= 0")
+    if not isinstance(v["stats_file"], str):
+        raise ParameterError(f"parameter stats_file={v['stats_file']!r}: expected a file path ('' for none)")
     for name in ("expect_controller", "start_paused"):
         if not isinstance(v[name], bool):
             raise ParameterError(f"parameter {name}={v[name]!r}: expected true or false")
@@ -232,8 +246,15 @@ def build_node():
             # commands: latest valid value per kind, wall time of arrival, sequence numbers
             self.cmd = {"torque": None, "velocity": None}
             self.cmd_wall = {"torque": None, "velocity": None}
-            self.cmd_seq = 0  # commands (valid or rejected) of the active kind
-            self.cmd_pub_index = -1  # publication index current when the last active command arrived
+            self.lock = Lockstep(RESEND_AFTER_S, DRAIN_S)  # lockstep: which command answers the waiting state
+            self.latest = LatestCommand()  # realtime: the command in force and its age
+            self.loop_stats = LoopStatistics()
+            self.pacing = PacingSchedule(self.settings.period_s, self.settings.real_time_factor)
+            self.published = collections.Counter()  # messages published per topic (copies not counted)
+            self.initial_published = False
+            self.command_publishers: dict[str, int] = {}
+            self.finished_logged = False
+            self.command_age_periods: int | None = None
             self.rejected = 0
             self.clamped = 0
             self.fallback_active = False
@@ -248,37 +269,28 @@ def build_node():
             self.jitter = _Histogram()
             self.window_jitter = _Histogram()
             self.latency = _Histogram()
-            self.late_steps = 0
             self.steps_total = 0
-            self.resyncs = 0
             self.commands_on_time = 0
             self.commands_stale = 0
             self.rate_window = (time.monotonic(), 0.0)
             self.achieved_rtf = 0.0
-            self.waiting_since: float | None = None
-            self.sync_needed = True
-            self.sync_until: float | None = None
-            self.cmd_seq_at_pub = 0
-            self._rebase = True
-            # lockstep, late answer: the waiting state is re-sent; every copy is answered (controllers answer
-            # each joint_states message), so the answers still due to copies of an older state are dropped
+            # lockstep, late answer: the waiting state is re-sent (commands are paired by stamp, so answers
+            # to copies are recognised and ignored)
             self.answer_late = False
-            self.copies = 0  # re-sent copies of the waiting state
-            self.discard = 0  # answers still due to copies of states already stepped past
             self.late_answers = 0  # steps whose answer came after command_timeout_s
             self.states_resent = 0
-            self.duplicate_answers = 0
 
-            # lockstep: keep-all joint_states, so a subscriber that cannot keep up (a recorder) slows the loop
-            # down instead of losing states; the other streams never block the loop (deep keep-last)
+            # lockstep: every per-state stream keep-all, so a subscriber that cannot keep up (a recorder) slows
+            # the loop down instead of losing messages on any of them; realtime: deep keep-last (the wall clock
+            # paces the loop, a recorder may lag STREAM_DEPTH samples and lose none)
             keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                                   durability=DurabilityPolicy.VOLATILE)
-            self.pub_joints = self.create_publisher(
-                JointState, ifc.JOINT_STATES, keep_all if self.settings.clock_mode == "lockstep" else deep)
-            self.pub_quantities = {name: self.create_publisher(Float64, topic, deep)
+            streams = keep_all if self.settings.clock_mode == "lockstep" else deep
+            self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
+            self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
                                    for name, topic in ifc.QUANTITY_TOPICS.items()}
-            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, deep)
-            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, deep)
+            self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
+            self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
             self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, reliable)
             # commands: deep history, so a burst of answers (to re-sent copies of a late state) is never cut
             # short on this side, which would upset the lockstep count of answers still due
@@ -288,6 +300,7 @@ def build_node():
                                      commands)
             self.create_subscription(Float64, ifc.VELOCITY_CMD,
                                      lambda m: self._on_command(m.data, "velocity"), commands)
+            self.create_subscription(JointState, ifc.JOINT_COMMAND, self._on_joint_command, commands)
             self.create_service(Trigger, "~/reset", self._srv_reset)
             self.create_service(Trigger, "~/pause", self._srv_pause)
             self.create_service(Trigger, "~/resume", self._srv_resume)
@@ -347,6 +360,8 @@ def build_node():
             self.quantities_rate_hz = v["quantities_rate_hz"]
             self.clock_rate_hz = v["clock_rate_hz"]
             self.lockstep_give_up_s = v["lockstep_give_up_s"]
+            self.wait_for_subscribers = v["wait_for_subscribers"]
+            self.stats_file = v["stats_file"]
             self._decimation(settings)
 
         def _decimation(self, settings: PlantSettings) -> None:
@@ -371,28 +386,37 @@ def build_node():
                 return self._SetParametersResult(successful=False, reason=str(exc))
             if settings.rate_hz != self.settings.rate_hz:
                 self.t_base, self.k = self.t, 0
-                self._rebase = True
-            if settings.drive_mode != self.settings.drive_mode or settings.clock_mode != self.settings.clock_mode:
-                self._rebase = True
+            if settings.drive_mode != self.settings.drive_mode:
+                self.latest.clear()
             self.params, self.settings = params, settings
+            self.pacing.set_rate(settings.period_s, settings.real_time_factor)
             self._decimation(settings)
             if changes.keys() - {"use_sim_time"}:
                 self.get_logger().info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
             return self._SetParametersResult(successful=True)
 
         # -- commands ---------------------------------------------------------
-        def _on_command(self, value: float, kind: str) -> None:
-            now = time.monotonic()
-            if self.discard and kind == self.settings.drive_mode:
-                # the answer to a re-sent copy of a state the plant already stepped past (same value)
-                self.discard -= 1
-                self.duplicate_answers += 1
+        def _on_joint_command(self, m) -> None:
+            """A stamped command: the turntable's effort (torque drive) or velocity (velocity drive)."""
+            kind = self.settings.drive_mode
+            values = m.effort if kind == "torque" else m.velocity
+            try:
+                value = values[list(m.name).index(ifc.COMMAND_JOINT)]
+            except (ValueError, IndexError):
+                self.rejected += 1
+                field = "effort" if kind == "torque" else "velocity"
+                self.get_logger().warning(
+                    f"rejected {ifc.JOINT_COMMAND} message: no {field} for joint {ifc.COMMAND_JOINT!r} "
+                    f"(name {list(m.name)}, {field} {list(values)}; drive_mode {kind}) ({self.rejected} so far)",
+                    throttle_duration_sec=1.0)
                 return
-            if kind == self.settings.drive_mode:
-                self.cmd_seq += 1
-                self.cmd_pub_index = self.publications
-                if self.pub_wall:
-                    self.latency.add(now - self.pub_wall)
+            self._on_command(float(value), kind, stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec))
+
+        def _on_command(self, value: float, kind: str, stamp: int | None = None) -> None:
+            now = time.monotonic()
+            active = kind == self.settings.drive_mode
+            if active and self.pub_wall:
+                self.latency.add(now - self.pub_wall)
             if not math.isfinite(value):
                 self.rejected += 1
                 self.get_logger().warning(f"rejected non-finite {kind} command {value!r} "
@@ -405,26 +429,44 @@ def build_node():
                                           f"{self.settings.max_torque_nm:g} ({self.clamped} so far)",
                                           throttle_duration_sec=1.0)
                 value = math.copysign(self.settings.max_torque_nm, value)
-            self.cmd[kind] = value
-            self.cmd_wall[kind] = now
-            if kind == self.settings.drive_mode:
-                self.ever_commanded = True
-                if self.controller_lost:
-                    self.controller_lost = False
-                    self._rebase = True
-                    self.sync_needed = True
-                    self.waiting_since = None
-                    self.get_logger().info(f"commands on {self._cmd_topic()} are back: resuming")
-                elif self.answer_late:
+            if not active:
+                self.cmd[kind], self.cmd_wall[kind] = value, now
+                return
+            if self.settings.clock_mode == "lockstep":
+                outcome = self.lock.command(value, now, stamp)
+                if outcome == "answer" and self.answer_late:
                     self.get_logger().info(
                         f"lockstep: the answer to the state at t={self.t:.6f} s came after "
-                        f"{now - self.pub_wall_first:.3f} s; stepping on (no fallback applied)")
-                if self.fallback_active:
-                    self.fallback_active = False
-                    self.get_logger().info("command received: fallback ended")
+                        f"{now - self.lock.first_sent:.3f} s; stepping on (no fallback applied)")
+            if not self.latest.command(value, stamp, self.publications):
+                return  # realtime: older than the command in force (reordered)
+            self.cmd[kind], self.cmd_wall[kind] = value, now
+            self.ever_commanded = True
+            if self.controller_lost:
+                self.controller_lost = False
+                self.pacing.rebase()
+                self.get_logger().info(f"commands on {self._cmd_topic()} are back: resuming")
+            if self.fallback_active:
+                self.fallback_active = False
+                self.get_logger().info("command received: fallback ended")
 
         def _cmd_topic(self) -> str:
-            return ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
+            plain = ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
+            return f"{ifc.JOINT_COMMAND} or {plain}"
+
+        def _command_topics(self) -> tuple[str, str]:
+            return ifc.JOINT_COMMAND, ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
+
+        def _check_command_publishers(self) -> None:
+            """WARN when a command topic has more than one publisher (two controllers fight over the plant)."""
+            for topic in self._command_topics():
+                infos = self.get_publishers_info_by_topic(topic)
+                n = len(infos)
+                if n > 1 and n != self.command_publishers.get(topic):
+                    names = ", ".join(sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos))
+                    self.get_logger().warning(f"{n} publishers on {topic} ({names}): only one controller should "
+                                              f"drive the plant; the first valid command for each state wins")
+                self.command_publishers[topic] = n
 
         def _input(self, now: float) -> float:
             """The input for the next period: command, open-loop value or fallback."""
@@ -454,12 +496,10 @@ def build_node():
             self.cmd_wall = {"torque": None, "velocity": None}
             self.fallback_active = self.controller_lost = False
             self.pending_steps = 0
-            self._rebase = True
-            self.waiting_since = None
-            self.sync_needed, self.sync_until = True, None
-            self.answer_late, self.copies, self.discard = False, 0, 0
+            self.pacing.rebase()
+            self.latest.clear()
+            self.answer_late = False
             self.publish_state()
-            self.cmd_seq_at_pub = self.cmd_seq
             self.get_logger().info("reset to t=0 s, state at rest")
             response.success, response.message = True, "reset to t=0 s"
             return response
@@ -468,15 +508,14 @@ def build_node():
             self.paused = True
             self.pending_steps = 0
             self.get_logger().info(f"paused at t={self.t:.6f} s")
+            self.publish_diagnostics()  # controllers learn at once that the silence is a pause
             response.success, response.message = True, f"paused at t={self.t:.6f} s"
             return response
 
         def _srv_resume(self, request, response):
             was = self.paused
             self.paused = False
-            self._rebase = True
-            if was and self.steps_total == 0:
-                self.publish_state()  # the initial state again, for subscribers that joined while paused
+            self.pacing.rebase()
             self.get_logger().info(f"resumed at t={self.t:.6f} s")
             response.success = True
             response.message = f"resumed at t={self.t:.6f} s" if was else f"was running (t={self.t:.6f} s)"
@@ -484,7 +523,7 @@ def build_node():
 
         def _srv_reset_statistics(self, request, response):
             self.jitter, self.window_jitter, self.latency = _Histogram(), _Histogram(), _Histogram()
-            self.late_steps = self.resyncs = self.commands_on_time = self.commands_stale = 0
+            self.pacing.late_steps = self.pacing.resyncs = self.commands_on_time = self.commands_stale = 0
             response.success, response.message = True, f"statistics reset at t={self.t:.6f} s"
             return response
 
@@ -509,51 +548,61 @@ def build_node():
             m.velocity = [y.omega_r, y.omega_b]
             m.effort = [y.T_m, y.T_fb]
             # joint_states first: the controller's answer is on its way while the rest goes out
-            self.pub_wall = self.pub_wall_first = time.monotonic()
+            self.pub_wall = time.monotonic()
+            self.lock.published(time_to_ns(self.t), self.pub_wall)
             self.publications += 1
-            self._publish_joints(m)
+            self.initial_published = True
+            publish = self._publish
+            publish(self.pub_joints, m)
             if (self.publications - 1) % self.clock_every == 0:
                 _stamp(self.msg_clock.clock, self.t)
-                self.pub_clock.publish(self.msg_clock)
+                publish(self.pub_clock, self.msg_clock)
             if (self.publications - 1) % self.q_every == 0:
                 f = self.msg_float
                 for name, pub in self.pub_quantities.items():
                     f.data = float(getattr(y, name))
-                    pub.publish(f)
+                    publish(pub, f)
                 self.msg_bool.data = bool(y.stuck)
-                self.pub_stuck.publish(self.msg_bool)
+                publish(self.pub_stuck, self.msg_bool)
 
-        def _publish_joints(self, m) -> None:
-            """Publish joint_states; a full keep-all history (a subscriber far behind) is waited out, never lost."""
+        def _publish(self, pub, m, copy: bool = False) -> None:
+            """Publish on a stream; a full keep-all history (a subscriber far behind) is waited out, never lost."""
             from rclpy._rclpy_pybind11 import RCLError
 
             while True:
                 try:
-                    self.pub_joints.publish(m)
-                    return
+                    pub.publish(m)
+                    break
                 except RCLError as exc:
                     if not self.context.ok():
                         raise
                     self.get_logger().warning(
-                        f"{ifc.JOINT_STATES}: a subscriber is far behind (keep-all history full: {exc}); "
+                        f"{pub.topic_name}: a subscriber is far behind (keep-all history full: {exc}); "
                         f"waiting for it", throttle_duration_sec=5.0)
                     time.sleep(0.01)
+            if not copy:
+                self.published[pub.topic_name] += 1
 
         def resend_state(self) -> None:
             """Re-send the last joint_states message (same stamp, same state); the other streams are not repeated."""
             self.pub_wall = time.monotonic()
-            self.copies += 1
+            self.lock.resent(self.pub_wall)
+            self.loop_stats.resend()
             self.states_resent += 1
-            self._publish_joints(self.msg_joints)
+            self._publish(self.pub_joints, self.msg_joints, copy=True)
 
         def _command_publishers(self) -> int:
             return self.count_publishers(self._cmd_topic())
 
-        def step(self, now: float) -> None:
+        def step(self, now: float, answer: float | None = None) -> None:
+            """Advance one period with ``answer`` (lockstep: the command paired with the state) or, without
+            one, the command in force, the open-loop value or the fallback."""
             s = self.settings
-            u = self._input(now)
-            if self.ever_commanded and not self.fallback_active:
-                if self.cmd_pub_index == self.publications:
+            u = answer if answer is not None else self._input(now)
+            if answer is None and self.ever_commanded and not self.fallback_active:
+                age = self.latest.age_periods(time_to_ns(self.t), time_to_ns(s.period_s), self.publications)
+                self.command_age_periods = age
+                if age == 0:
                     self.commands_on_time += 1
                 else:
                     self.commands_stale += 1
@@ -578,20 +627,37 @@ def build_node():
             if self.pause_at_s and t_old < self.pause_at_s - 1e-9 <= t_new:
                 self.paused, self.pending_steps = True, 0
                 self.get_logger().info(f"paused at t={t_new:.6f} s (pause_at_s={self.pause_at_s:g})")
+                self.publish_diagnostics()  # finished: controllers learn at once that the silence is the end
 
         def flush(self, timeout_s: float) -> bool:
-            """Wait until reliable subscribers (a recorder behind) acknowledged everything published."""
+            """Wait until reliable subscribers (a recorder behind) acknowledged everything published; say which
+            topic was not, to how many subscribers, and how many messages may be missing there."""
             from rclpy.duration import Duration
 
             deadline = time.monotonic() + timeout_s
-            pubs = [self.pub_joints, self.pub_stuck, self.pub_clock, self.pub_diag, *self.pub_quantities.values()]
+            pubs = [*self._streams(), self.pub_diag]
+            missing = []
             for pub in pubs:
-                left = deadline - time.monotonic()
-                if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                    self.get_logger().warning(f"{pub.topic_name}: not every subscriber acknowledged the last "
-                                              f"messages within {timeout_s:g} s")
-                    return False
-            return True
+                left = max(0.0, deadline - time.monotonic())
+                if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                    missing.append(f"{pub.topic_name} ({pub.get_subscription_count()} subscriber(s), of "
+                                   f"{self.published[pub.topic_name]} message(s) published)")
+            if missing:
+                self.get_logger().warning(f"not acknowledged within {timeout_s:g} s by every subscriber, so "
+                                          f"possibly not delivered: {'; '.join(missing)}")
+            return not missing
+
+        def write_stats(self) -> None:
+            """The per-topic publication counts (copies of re-sent states not counted) to ``stats_file``."""
+            if not self.stats_file:
+                return
+            data = {"node": f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}", "published": dict(sorted(self.published.items())),
+                    "states_resent": self.states_resent, "steps": self.steps_total, "sim_time_s": self.t}
+            try:
+                with open(self.stats_file, "w", encoding="utf-8") as f:
+                    json.dump(data, f, indent=1)
+            except OSError as exc:
+                self.get_logger().error(f"stats_file {self.stats_file!r}: {exc}")
 
         def publish_diagnostics(self) -> None:
             DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
@@ -605,15 +671,22 @@ def build_node():
             if self.cmd_wall[s.drive_mode] is not None:
                 age = now - self.cmd_wall[s.drive_mode]
             j, wj = self.jitter, self.window_jitter
+            late_steps = self.pacing.late_steps
+            waiting = self.lock.waiting_s(now) if s.clock_mode == "lockstep" and not self.paused else 0.0
+            window, resend_warning = self.loop_stats.close_window()
+            if resend_warning and not self.paused:
+                self.get_logger().warning(resend_warning)
+            self._check_command_publishers()
+            ignored = self.lock.ignored
             values = {
                 "sim_time_s": f"{self.t:.6f}",
                 "clock_mode": s.clock_mode,
                 "rate_hz": f"{s.rate_hz:g}",
                 "paused": str(self.paused).lower(),
                 "steps": str(self.steps_total),
-                "late_steps": str(self.late_steps),
-                "late_step_fraction": f"{self.late_steps / j.n:.6f}" if j.n else "0",
-                "resyncs": str(self.resyncs),
+                "late_steps": str(late_steps),
+                "late_step_fraction": f"{late_steps / j.n:.6f}" if j.n else "0",
+                "resyncs": str(self.pacing.resyncs),
                 "step_jitter_p50_ms": f"{j.quantile(0.5) * 1e3:.3f}",
                 "step_jitter_p99_ms": f"{j.quantile(0.99) * 1e3:.3f}",
                 "step_jitter_max_ms": f"{j.max * 1e3:.3f}",
@@ -629,11 +702,24 @@ def build_node():
                 "clamped_commands": str(self.clamped),
                 "fallback_active": str(self.fallback_active).lower(),
                 "controller_lost": str(self.controller_lost or self.answer_late).lower(),
-                "lockstep_waiting_s": (f"{now - self.waiting_since:.3f}" if self.waiting_since is not None
-                                       else "0"),
+                "lockstep_waiting_s": f"{waiting:.3f}",
                 "late_answers": str(self.late_answers),
                 "states_resent": str(self.states_resent),
-                "duplicate_answers": str(self.duplicate_answers),
+                "duplicate_answers": str(ignored["repeat"] + ignored["stale"]),
+                "ignored_commands_repeat": str(ignored["repeat"]),
+                "ignored_commands_stale": str(ignored["stale"]),
+                "ignored_commands_future": str(ignored["future"]),
+                "ignored_commands_unpaired": str(ignored["unpaired"]),
+                "stamped_answers": str(self.lock.answers["stamped"]),
+                "plain_answers": str(self.lock.answers["plain"]),
+                "command_age_periods": "none" if self.command_age_periods is None else str(self.command_age_periods),
+                "window_steps": str(window["steps"]),
+                "window_answer_wait_s": f"{window['answer_wait_s']:.3f}",
+                "window_ack_waits": str(window["ack_waits"]),
+                "window_ack_wait_s": f"{window['ack_wait_s']:.3f}",
+                "window_resends": str(window["resends"]),
+                "ack_wait_s": f"{self.loop_stats.total['ack_wait_s']:.3f}",
+                "finished": str(bool(self.paused and self.pause_at_s and self.t >= self.pause_at_s - 1e-9)).lower(),
                 "theta_r_rad": repr(self.state.x[0]),
                 "omega_r_rad_s": repr(self.state.x[1]),
                 "theta_b_rad": repr(self.state.x[2]),
@@ -651,18 +737,20 @@ def build_node():
             elif self.answer_late:
                 status.level = DiagnosticStatus.WARN
                 status.message = (f"lockstep: controller lost? no command on {self._cmd_topic()} for "
-                                  f"{now - self.waiting_since:.1f} s after the state at t={self.t:.6f} s; "
+                                  f"{waiting:.1f} s after the state at t={self.t:.6f} s; "
                                   f"waiting (command_fallback after lockstep_give_up_s="
                                   f"{self.lockstep_give_up_s:g} s)")
-            elif self.waiting_since is not None and now - self.waiting_since > s.command_timeout_s:
+            elif waiting > s.command_timeout_s:
                 status.level = DiagnosticStatus.WARN
                 status.message = f"lockstep: waiting for a command on {self._cmd_topic()}"
             elif self.rejected or self.clamped:
                 status.level = DiagnosticStatus.WARN
                 status.message = f"{self.rejected} command(s) rejected, {self.clamped} clamped"
-            elif s.clock_mode == "realtime" and j.n and self.late_steps / j.n > 1e-3:
+            elif resend_warning:
+                status.level, status.message = DiagnosticStatus.WARN, resend_warning
+            elif s.clock_mode == "realtime" and j.n and late_steps / j.n > 1e-3:
                 status.level = DiagnosticStatus.WARN
-                status.message = f"{self.late_steps} late steps ({self.late_steps / j.n:.3%})"
+                status.message = f"{late_steps} late steps ({late_steps / j.n:.3%})"
             else:
                 status.level = DiagnosticStatus.OK
                 status.message = "paused" if self.paused else "running"
@@ -673,129 +761,126 @@ def build_node():
             self.pub_diag.publish(arr)
 
         # -- main loop ------------------------------------------------------------
+        def _subscribers_ready(self) -> bool:
+            need = self.wait_for_subscribers
+            return not need or all(p.get_subscription_count() >= need for p in self._streams())
+
+        def _streams(self) -> list:
+            return [self.pub_joints, self.pub_stuck, self.pub_clock, *self.pub_quantities.values()]
+
+        def _lockstep_wait(self, now: float, spin) -> bool:
+            """Lockstep with a controller: True when the waiting state has its answer; else wait a little,
+            re-send the state when its answer is late, or declare the controller lost."""
+            lock, s = self.lock, self.settings
+            if lock.ready(now):
+                return True
+            if lock.answered:  # draining answers to copies of the state
+                spin(timeout_sec=max(0.0, lock.drain_until - now))
+                return False
+            if lock.due_resend(now):
+                spin(timeout_sec=0.0)  # an answer already queued (the loop was busy) is no reason to re-send
+                if lock.ready(now):
+                    return True
+            waited = lock.waiting_s(now)
+            publishers = sum(self.count_publishers(t) for t in self._command_topics()) if (
+                waited > s.command_timeout_s or lock.due_resend(now)) else 1
+            if lock.due_resend(now) and publishers:
+                # no answer yet: re-send the state (a new sample also makes the middleware repair a lost one
+                # at once instead of at its next heartbeat); with no controller there, nothing is sent
+                self.resend_state()
+            if self.steps_total == 0 and not self.ever_commanded:
+                if waited > s.command_timeout_s and (self._warned_at is None or now - self._warned_at > max(
+                        5.0, s.command_timeout_s)):
+                    self._warned_at = now
+                    self.get_logger().warning(
+                        f"lockstep: waiting for a controller on {self._cmd_topic()} ({waited:.1f} s so far; "
+                        f"set expect_controller:=false to run open loop)")
+            else:
+                if waited > s.command_timeout_s and not self.answer_late:
+                    self.answer_late = True
+                    self.late_answers += 1
+                    self.get_logger().warning(
+                        f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the state at "
+                        f"t={self.t:.6f} s: controller lost? still waiting, re-sending the state "
+                        f"(command_fallback={s.command_fallback} after lockstep_give_up_s="
+                        f"{self.lockstep_give_up_s:g} s or when no publisher is left)")
+                gone = waited > s.command_timeout_s and not publishers
+                if gone or waited > self.lockstep_give_up_s:
+                    self.controller_lost = True
+                    self.answer_late = False
+                    self.pacing.rebase()
+                    self.get_logger().warning(
+                        f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the state at "
+                        f"t={self.t:.6f} s{' and no publisher on it' if gone else ''}: controller lost, applying "
+                        f"command_fallback={s.command_fallback} at real-time pace until commands return")
+                    return False
+            spin(timeout_sec=max(0.0, min(0.02, lock.last_sent + lock.resend_after_s - now)))
+            return False
+
         def run(self, executor, stop=None) -> None:
             spin = executor.spin_once
             monotonic = time.monotonic
-            self._rebase = True
-            self.waiting_since = None
-            self.publish_state()
-            self.cmd_seq_at_pub = self.cmd_seq
+            self.pacing.rebase()
             next_diag = monotonic() + 1.0
-            sched_t0 = sched_k = 0
-            warned_at = None
+            self._warned_at = None
             stopped = stop.is_set if stop is not None else (lambda: False)
+            subscribers_since = None
             while self.context.ok() and not stopped():
                 now = monotonic()
+                if not self.initial_published and not (self.paused and self.pending_steps == 0):
+                    # the first state goes out once the expected subscribers (recorder, bridge) are matched
+                    subscribers_since = now if subscribers_since is None else subscribers_since
+                    if not self._subscribers_ready():
+                        if now - subscribers_since < SUBSCRIBER_WAIT_S:
+                            spin(timeout_sec=0.02)
+                            continue
+                        self.get_logger().warning(
+                            f"wait_for_subscribers={self.wait_for_subscribers}: not every stream had that many "
+                            f"subscribers after {SUBSCRIBER_WAIT_S:g} s; starting anyway")
+                    self.publish_state()
+                    self.pacing.rebase()
+                    continue
                 idle = self.fault is not None or (self.paused and self.pending_steps == 0)
-                if now >= next_diag and (idle or not (self.settings.clock_mode == "realtime" or self.controller_lost)):
+                s = self.settings
+                lockstep_answers = s.clock_mode == "lockstep" and self.expect_controller and not self.controller_lost
+                paced = s.clock_mode == "realtime" or self.controller_lost
+                if now >= next_diag and (idle or not paced):
                     # paced mode: diagnostics go out right after a step (the most slack before a deadline)
                     self.publish_diagnostics()
                     next_diag = now + 1.0
                 if idle:
                     spin(timeout_sec=min(0.05, max(0.0, next_diag - now)))
-                    self._rebase = True
-                    self.waiting_since = None
+                    self.pacing.rebase()
                     continue
-                s = self.settings
-                period = s.period_s
-                paced = s.clock_mode == "realtime" or self.controller_lost
-                if s.clock_mode == "lockstep" and self.expect_controller and not self.controller_lost:
-                    if self.waiting_since is None:
-                        self.waiting_since = now
-                    waited = now - self.waiting_since
-                    if self.sync_needed:
-                        # handshake (start, reset, controller back): re-publish the current state until a
-                        # controller answers, then let answers to the duplicates drain before stepping
-                        if self.cmd_seq == self.cmd_seq_at_pub:
-                            if now - self.pub_wall > SYNC_REPUBLISH_S:
-                                self.publish_state()
-                                self.cmd_seq_at_pub = self.cmd_seq
-                            if waited > s.command_timeout_s and (
-                                    warned_at is None or now - warned_at > max(5.0, s.command_timeout_s)):
-                                warned_at = now
-                                self.get_logger().warning(
-                                    f"lockstep: waiting for a controller on {self._cmd_topic()} "
-                                    f"({waited:.1f} s so far; set expect_controller:=false to run open loop)")
-                            spin(timeout_sec=0.02)
-                            continue
-                        if self.sync_until is None:
-                            self.sync_until = now + SYNC_GRACE_S
-                        if now < self.sync_until:
-                            spin(timeout_sec=self.sync_until - now)
-                            continue
-                        self.sync_needed = False
-                        self.sync_until = None
-                        self.get_logger().info(f"lockstep: controller answered after {waited:.2f} s; "
-                                               f"stepping from t={self.t:.6f} s")
-                    elif self.cmd_seq == self.cmd_seq_at_pub or self.discard:
-                        # wait for the answer to the state just published (answers still due to re-sent
-                        # copies of the previous state come first and are dropped)
-                        if waited > RESEND_AFTER_S and now - self.pub_wall > RESEND_AFTER_S:
-                            # no answer yet: re-send the state (a new sample also makes the middleware repair
-                            # a lost one at once instead of at its next heartbeat); the step keeps waiting
-                            gone = waited > s.command_timeout_s and self._command_publishers() == 0
-                            if not gone:
-                                self.resend_state()
-                        else:
-                            gone = False
-                        if waited > s.command_timeout_s and not self.answer_late:
-                            self.answer_late = True
-                            self.late_answers += 1
-                            self.get_logger().warning(
-                                f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the "
-                                f"state at t={self.t:.6f} s: controller lost? still waiting, re-sending the "
-                                f"state (command_fallback={s.command_fallback} after lockstep_give_up_s="
-                                f"{self.lockstep_give_up_s:g} s or when no publisher is left)")
-                        if gone or waited > self.lockstep_give_up_s:
-                            self.controller_lost = True
-                            self.answer_late = False
-                            self.copies = self.discard = 0
-                            self._rebase = True
-                            self.get_logger().warning(
-                                f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the "
-                                f"state at t={self.t:.6f} s{' and no publisher on it' if gone else ''}: "
-                                f"controller lost, applying command_fallback={s.command_fallback} at "
-                                f"real-time pace until commands return")
-                            continue
-                        spin(timeout_sec=0.02)
+                answer = None
+                if lockstep_answers:
+                    if not self._lockstep_wait(now, spin):
                         continue
-                    # answered: the answers to the re-sent copies of this state are still to come
-                    self.discard += max(0, self.copies - (self.cmd_seq - self.cmd_seq_at_pub - 1))
-                    self.copies = 0
+                    answer = self.lock.take()
+                    self.loop_stats.step(now - self.lock.first_sent)
                     self.answer_late = False
-                    self.waiting_since = None
-                    warned_at = None
+                    self._warned_at = None
                 elif paced:
-                    if self._rebase:
-                        sched_t0, sched_k = now, self.steps_total
-                        self._rebase = False
-                    deadline = sched_t0 + (self.steps_total + 1 - sched_k) * period / s.real_time_factor
-                    rem = deadline - now
+                    rem = self.pacing.remaining(now)
                     if rem > 0.0:
                         spin(timeout_sec=min(rem, 0.1))
                         continue
-                    late = -rem
+                    late = self.pacing.stepped(now)
                     self.jitter.add(late)
                     self.window_jitter.add(late)
-                    if late > period / s.real_time_factor:
-                        self.late_steps += 1
-                        if late > 0.1 + 10 * period / s.real_time_factor:
-                            # far behind: give up on catching up, restart the schedule
-                            self.resyncs += 1
-                            self._rebase = True
+                    self.loop_stats.step()
                 else:
                     # lockstep open loop: as fast as possible, but keep serving callbacks
                     spin(timeout_sec=0.0)
+                    self.loop_stats.step()
                 if self.pending_steps:
                     self.pending_steps -= 1
-                self.step(monotonic())
+                self.step(monotonic(), answer)
                 if paced:
                     now = monotonic()
                     if now >= next_diag:
                         self.publish_diagnostics()
                         next_diag = now + 1.0
-                # in lockstep, a command that arrived before this publication answers an older state
-                self.cmd_seq_at_pub = self.cmd_seq
 
     return PlantNode
 
@@ -836,8 +921,10 @@ def main(argv: list[str] | None = None) -> int:
         if node is not None:
             node.get_logger().info(
                 f"stopped at t={node.t:.6f} s after {node.steps_total} steps "
-                f"(late {node.late_steps}, rejected commands {node.rejected}, clamped {node.clamped})")
+                f"(late {node.pacing.late_steps}, re-sent {node.states_resent}, rejected commands {node.rejected}, "
+                f"clamped {node.clamped})")
             node.flush(ACK_TIMEOUT_S)
+            node.write_stats()
         shutdown(node)
     return code
 

@@ -126,6 +126,10 @@ def get_message(type_name: str):
     return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
 
 
+#: types whose consecutive byte-identical messages are one re-sent state (same header stamp, same values)
+STAMPED_STATE_TYPES = ("sensor_msgs/msg/JointState",)
+
+
 def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
     """The recorder node (rclpy must be initialised)."""
     from rclpy.clock import Clock, ClockType
@@ -141,6 +145,7 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
             self.subs = {}
             self.failed: set[str] = set()
             self.count = 0
+            self.copies_dropped: dict[str, int] = {}
             self.error: Exception | None = None
             # wall-clock timers: with --use-sim-time a paused or stopped /clock must not stop discovery
             # or the periodic flush that makes a killed recording recoverable
@@ -197,15 +202,23 @@ def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
                 qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=DEPTH,
                                  reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-                self.subs[topic] = self.create_subscription(msg_type, topic, self._callback(topic), qos, raw=True)
+                self.subs[topic] = self.create_subscription(
+                    msg_type, topic, self._callback(topic, type_name in STAMPED_STATE_TYPES), qos, raw=True)
                 self.get_logger().info(f"Subscribed to topic '{topic}' ({type_name}, "
                                        f"{'reliable' if reliable else 'best_effort'})")
 
-        def _callback(self, topic: str):
+        def _callback(self, topic: str, drop_copies: bool = False):
             write = self.writer.write
             clock = self.get_clock()
+            last = [None]
 
             def on_message(data):
+                if drop_copies:
+                    if data == last[0]:
+                        # the same stamped state again (a lockstep plant re-sent it): one state, one message
+                        self.copies_dropped[topic] = self.copies_dropped.get(topic, 0) + 1
+                        return
+                    last[0] = data
                 try:
                     write(topic, data, clock.now().nanoseconds)
                 except (OSError, BagError) as exc:
@@ -273,7 +286,9 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
             return 2
         info = writer.close()
         log.info(f"Recording stopped: {info['message_count']} messages on "
-                 f"{len(info['topics_with_message_count'])} topics in '{writer.dir}'")
+                 f"{len(info['topics_with_message_count'])} topics in '{writer.dir}'"
+                 + "".join(f"; {n} re-sent cop{'y' if n == 1 else 'ies'} of a state on {t} recorded once"
+                           for t, n in sorted(node.copies_dropped.items())))
         return 0
     except (BagError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)

@@ -281,3 +281,10 @@ def test_statistics_warn_when_re_sends_exceed_one_percent_of_a_window():
     w, warning = stats.close_window()
     assert warning and "2 state re-sends in 100 steps" in warning
     assert stats.total["resends"] == 3 and stats.window["resends"] == 0
+
+
+def test_statistics_warn_of_a_window_without_steps():
+    stats = LoopStatistics()
+    stats.resend()
+    _, warning = stats.close_window()
+    assert warning == "lockstep: no step in the last window, 1 state re-sends: the controller's answer is late"
