@@ -11,8 +11,10 @@ its ``header.stamp`` as ``sim_time``; the stampless topics ``bit/acceleration``,
 ``turntable/velocity_cmd`` are paired with the newest joint_states published
 before them (see :class:`drillstring_sim.rerun_log.Assembler`).  The other
 Float64 quantity topics duplicate joint_states and are not subscribed.
-Rows are buffered and sent every ``flush_period_s`` (wall clock) with
-``send_columns``.  SIGINT/SIGTERM flush and close the recording; the
+Rows are buffered and sent with ``send_columns`` by :class:`FlushPolicy`:
+once ``flush_rows`` rows are buffered, or once the oldest has waited
+``flush_period_s`` (wall clock), so the file grows with the samples, not
+with wall time.  SIGINT/SIGTERM flush and close the recording; the
 ``.rrd`` is written as it goes, so a killed bridge leaves a readable prefix.
 """
 
@@ -23,6 +25,7 @@ import ipaddress
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 from drillstring_sim import interfaces
@@ -38,6 +41,51 @@ STAMPLESS_TOPICS = {
     "velocity_cmd": (interfaces.VELOCITY_CMD, "float"),
 }
 
+#: Flush policy defaults (docs/rerun.md, bench/bench_rerun_flush.py): every send costs a chunk per
+#: entity (~15 kB for the 13 entities) whatever its rows, a state's data ~280 B; 1000-row sends are
+#: within 5 % of one chunk per run.  The wall-clock bound is 1 s when a viewer watches (--serve,
+#: --connect, --spawn), 10 s for a file alone (it only bounds what a SIGKILL loses).
+FLUSH_ROWS = 1000
+FLUSH_PERIOD_VIEWER_S = 1.0
+FLUSH_PERIOD_FILE_S = 10.0
+MAX_FLUSH_PERIOD_S = 3600.0
+
+
+def default_flush_period(viewer: bool) -> float:
+    return FLUSH_PERIOD_VIEWER_S if viewer else FLUSH_PERIOD_FILE_S
+
+
+class FlushPolicy:
+    """When buffered rows are sent: ``max_rows`` new rows buffered, or the oldest waited ``max_wait_s``.
+
+    Pure (no ROS; ``clock`` is injectable, seconds).  Call :meth:`due` with the number of buffered
+    rows whenever they may have changed; after sending, call :meth:`sent` with the rows still
+    buffered (stampless samples held for their joint_states): those count as old, so rows that
+    cannot be sent yet never make every call due.  A row's wait starts when ``due`` first sees a
+    non-empty buffer, so an idle stream's first row waits like any other instead of going out
+    alone.  Sends ≤ rows / max_rows + wall time / max_wait_s.
+    """
+
+    def __init__(self, max_rows: int, max_wait_s: float, clock=time.monotonic):
+        self.max_rows = max_rows
+        self.max_wait_s = max_wait_s
+        self.clock = clock
+        self._since: float | None = None  # clock() when the buffer was first seen non-empty
+        self._left = 0  # rows still buffered after the last send
+
+    def due(self, rows: int) -> bool:
+        if rows <= 0:
+            self._since, self._left = None, 0
+            return False
+        now = self.clock()
+        if self._since is None:
+            self._since = now
+        return rows - self._left >= self.max_rows or now - self._since >= self.max_wait_s
+
+    def sent(self, rows_left: int = 0) -> None:
+        self._left = rows_left
+        self._since = self.clock() if rows_left > 0 else None
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -50,7 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
                + "\n           ".join(t for t, _ in STAMPLESS_TOPICS.values())
                + "\n           (stampless: paired with the newest joint_states published before them)\n"
                "ROS parameters (after --ros-args, e.g. -p flush_period_s:=0.05):\n"
-               "  flush_period_s  0.1   how often buffered rows are sent to Rerun [s, wall clock]\n"
+               f"  flush_rows      {FLUSH_ROWS}  send buffered rows once a series holds this many, or\n"
+               f"  flush_period_s  {FLUSH_PERIOD_FILE_S:g}    once the oldest waited this long [s, wall clock; "
+               f"{FLUSH_PERIOD_VIEWER_S:g} with\n                        --serve/--connect/--spawn]\n"
                "  queue_depth     2000  subscription history per topic [messages]\n"
                "Entities, timeline, blueprint, remote viewing: docs/rerun.md.")
     p.add_argument("--save", metavar="FILE.rrd", help="write the recording to this .rrd file "
@@ -152,7 +202,8 @@ def _node_class():
     class RerunBridge(Node):
         """Subscribes to the contract's topics and forwards batches to a RecordingStream."""
 
-        def __init__(self, **kwargs):
+        def __init__(self, viewer: bool = False, **kwargs):
+            """``viewer``: a viewer watches live (--serve/--connect/--spawn): the shorter default wait."""
             super().__init__("rerun_bridge", namespace=interfaces.NAMESPACE, **kwargs)
             self.rec = None
             self.received = 0
@@ -162,11 +213,16 @@ def _node_class():
                 return self.declare_parameter(
                     name, default, ParameterDescriptor(description=text, dynamic_typing=True)).value
 
-            flush = param("flush_period_s", 0.1, "how often buffered rows are sent to Rerun [s, wall clock]")
+            rows = param("flush_rows", FLUSH_ROWS, "send buffered rows once a series holds this many [rows]")
+            flush = param("flush_period_s", default_flush_period(viewer),
+                          "... or once the oldest buffered row waited this long [s, wall clock]")
             depth = param("queue_depth", 2000, "subscription history per topic [messages]")
+            if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
+                raise ParameterError(f"parameter flush_rows={rows!r}: must be an integer >= 1")
             if isinstance(flush, bool) or not isinstance(flush, (int, float)) or not (
-                    math.isfinite(flush) and 0 < flush <= 10):
-                raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in (0, 10] s")
+                    math.isfinite(flush) and 0 < flush <= MAX_FLUSH_PERIOD_S):
+                raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in "
+                                     f"(0, {MAX_FLUSH_PERIOD_S:g}] s")
             if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
                 raise ParameterError(f"parameter queue_depth={depth!r}: must be an integer >= 1")
             flush = float(flush)
@@ -187,14 +243,17 @@ def _node_class():
                 self.subs.append((self.create_subscription(msg_type, topic, cb, qos, event_callbacks=events(topic)),
                                   cb))
             self._warned_js = False
-            self.flush_period_s = flush
-            self.timer = self.create_timer(flush, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.policy = FlushPolicy(rows, flush)
+            # wakes the executor so a row's wait is checked on time when nothing arrives
+            self.timer = self.create_timer(min(flush, 0.1), self.maybe_flush,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         def attach(self, rec):
             self.rec = rec
             self.get_logger().info(
                 f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
-                f"on timeline 'sim_time' (flush every {self.flush_period_s} s)")
+                f"on timeline 'sim_time' (sent at {self.policy.max_rows} rows or after "
+                f"{self.policy.max_wait_s:g} s)")
 
         def make_executor(self):
             # rclpy's experimental EventsExecutor would be cheaper but cannot pass the message info
@@ -226,6 +285,7 @@ def _node_class():
         def spin_once(self, executor, timeout_sec: float) -> None:
             executor.spin_once(timeout_sec=timeout_sec)
             self.take_backlog()
+            self.maybe_flush()
 
         def drain(self, executor, quiet_s: float = 0.2, max_s: float = 3.0):
             """After a stop request: take what was published before it (the backlog DDS holds).
@@ -276,9 +336,14 @@ def _node_class():
 
             return callback
 
+        def maybe_flush(self):
+            if self.rec is not None and self.policy.due(self.assembler.pending_rows()):
+                self.flush()
+
         def flush(self, final: bool = False):
             if self.rec is not None:
                 self.assembler.flush(self.rec, final=final, trailing=self.trailing)
+                self.policy.sent(self.assembler.pending_rows())
 
         def close(self):
             """Flush every buffered row and close the recording (idempotent)."""
@@ -319,7 +384,8 @@ def main(argv: list[str] | None = None) -> int:
     stop, previous = stop_on_signals()
     node = None
     try:
-        node = _node_class()()  # validates the ROS parameters before any file is touched
+        # validates the ROS parameters before any file is touched
+        node = _node_class()(viewer=bool(args.serve or args.connect or args.spawn))
         node.attach(open_sinks(args))
         if args.serve:
             print(f"rerun_bridge: serving gRPC on {args.bind}:{args.port}; connect a viewer with: "

@@ -346,6 +346,10 @@ class Assembler:
     def pending(self) -> int:
         return len(self._js_t) + sum(len(v[0]) for v in self._pending.values())
 
+    def pending_rows(self) -> int:
+        """Rows of the longest buffered series (the rows of the biggest chunk the next flush may send)."""
+        return max(len(self._js_t), *(len(v[0]) for v in self._pending.values()))
+
     def flush(self, rec, final: bool = False, trailing: str = "pair") -> int:
         """Send everything resolvable (with ``final``: everything); returns the number of rows sent."""
         if trailing not in ("pair", "drop"):

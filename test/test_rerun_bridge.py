@@ -177,6 +177,124 @@ def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
     assert has_blueprint(out)
 
 
+class FakeClock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _stream(policy, clock, rate_hz: float, seconds: float) -> list[int]:
+    """Rows arriving at ``rate_hz`` (wall clock) for ``seconds``, checked as the bridge does; rows per send."""
+    buffered, sends = 0, []
+    for i in range(round(rate_hz * seconds)):
+        clock.t = i / rate_hz
+        buffered += 1
+        if policy.due(buffered):
+            sends.append(buffered)
+            buffered = 0
+            policy.sent(0)
+    return sends + ([buffered] if buffered else [])
+
+
+def test_flush_policy_sends_by_rows_or_by_the_oldest_rows_wait():
+    from drillstring_sim.rerun_bridge import FlushPolicy
+
+    clock = FakeClock()
+    p = FlushPolicy(max_rows=100, max_wait_s=1.0, clock=clock)
+    clock.t = 50.0
+    assert not p.due(0)  # nothing buffered: never, however long since the last send
+    assert not p.due(99)  # the wait starts now
+    assert p.due(100)  # enough rows: at once
+    clock.t = 50.99
+    assert not p.due(1)
+    clock.t = 51.0
+    assert p.due(1)  # the oldest row waited max_wait_s
+    p.sent(rows_left=2)  # held samples: their wait starts at the send
+    clock.t = 51.5
+    assert not p.due(2)
+    clock.t = 52.0
+    assert p.due(2)
+    p.sent(0)
+    clock.t = 100.0  # idle, then one row: it waits like any other instead of going out alone
+    assert not p.due(1)
+    clock.t = 100.5
+    assert not p.due(30)
+    clock.t = 101.0
+    assert p.due(30)
+    p.sent(rows_left=150)  # more held than max_rows (stampless samples before any joint_states):
+    assert not p.due(150) and not p.due(249)  # not due again at every call, only on new rows
+    assert p.due(250)
+    clock.t = 102.0
+    assert p.due(150)  # or once they waited
+
+
+@pytest.mark.parametrize("rate_hz", [10_000.0, 1000.0, 100.0, 10.0, 1.0])
+def test_flush_policy_sends_grow_with_rows_not_wall_time(rate_hz):
+    """Sends ≤ rows / max_rows + wall time / max_wait_s: a slow stream is not cut into tiny chunks."""
+    from drillstring_sim.rerun_bridge import FLUSH_PERIOD_FILE_S, FLUSH_ROWS, FlushPolicy
+
+    clock = FakeClock()
+    seconds = 20_000 / rate_hz if rate_hz >= 100 else 200.0
+    sends = _stream(FlushPolicy(FLUSH_ROWS, FLUSH_PERIOD_FILE_S, clock=clock), clock, rate_hz, seconds)
+    rows = round(rate_hz * seconds)
+    assert sum(sends) == rows  # every row sent once
+    assert len(sends) <= rows / FLUSH_ROWS + seconds / FLUSH_PERIOD_FILE_S + 1, (rate_hz, len(sends))
+    assert max(sends) <= FLUSH_ROWS
+    if rate_hz >= 100:  # 100 rows/s and more: chunks of at least 1000 rows (old 0.1 s period: 10 at 100/s)
+        assert min(sends[:-1]) >= FLUSH_ROWS, sends[:5]
+
+
+def test_flush_period_default_is_short_only_for_a_viewer():
+    from drillstring_sim.rerun_bridge import default_flush_period
+
+    assert default_flush_period(viewer=True) == 1.0
+    assert default_flush_period(viewer=False) == 10.0
+
+
+def _record_at(tmp_path: Path, name: str, rate_hz: float, sent_before_close: int) -> Path:
+    """The fake plant's DURATION/DT rows at ``rate_hz`` through a bridge with the default flush policy.
+
+    Waits (deadline) until ``sent_before_close`` rows are in the file while the bridge still runs
+    (the policy sends as it goes), then SIGINT; returns the closed .rrd.
+    """
+    from drillstring_sim.rerun_log import is_complete
+
+    out = tmp_path / f"{name}.rrd"
+    (tmp_path / name).mkdir()
+    with Processes(ros_env(), log_dir=tmp_path / name) as procs:
+        bridge = procs.start("bridge", [executable("rerun_bridge"), "--save", str(out)])
+        pub = start_publisher(procs, DURATION, DT, rate_hz, tmp_path / name / "go")
+        assert pub.wait(timeout=60 + DURATION / DT / rate_hz) == 0, procs.log("fake_plant")
+        wait_for(lambda: _rows(out, "velocities/omega_b") >= sent_before_close, 30,
+                 what=f"{sent_before_close} rows in {name}.rrd before the bridge is stopped")
+        bridge.send_signal(signal.SIGINT)
+        assert bridge.wait(timeout=20) == 0, procs.log("bridge")
+    assert is_complete(out)
+    return out
+
+
+@pytest.mark.ros
+def test_slow_stream_gives_the_same_file_as_a_fast_one(tmp_path):
+    """The .rrd grows with the samples, not with wall time: the same rows at a tenth of the pace
+    (100 states/s; the old 0.1 s flush sent 10 rows per chunk) are at most twice the bytes."""
+    from drillstring_sim.rerun_log import read_rrd
+
+    n = len(simulated(DURATION, DT).t)  # 1401 states: 1.4 s at RATE, 14 s at RATE / 10
+    fast = _record_at(tmp_path, "fast", RATE, sent_before_close=1)
+    slow = _record_at(tmp_path, "slow", RATE / 10, sent_before_close=1000)  # sent while running
+    fast_data, slow_data = read_rrd(fast), read_rrd(slow)
+    assert set(fast_data) == set(slow_data) and len(fast_data) == 13, sorted(fast_data)
+    for entity, (t, v) in fast_data.items():
+        assert len(t) == n, (entity, len(t))
+        np.testing.assert_array_equal(slow_data[entity][0], t, err_msg=entity)
+        np.testing.assert_array_equal(slow_data[entity][1], v, err_msg=entity)
+    fast_bytes, slow_bytes = fast.stat().st_size, slow.stat().st_size
+    print(f"{n} states: fast {fast_bytes} B, slow {slow_bytes} B ({slow_bytes / fast_bytes:.2f}x)")
+    assert slow_bytes <= 2 * fast_bytes, (fast_bytes, slow_bytes)
+
+
 def test_bad_arguments_give_one_line_and_status_2(tmp_path):
     existing = tmp_path / "old.rrd"
     existing.write_bytes(b"recorded")
