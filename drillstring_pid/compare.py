@@ -51,6 +51,7 @@ import yaml
 from drillstring_pid.controllers import CONTROLLERS, case_gains, make
 from drillstring_sim.cases import NAMESPACE, case_names, load_case, parse_set
 from drillstring_sim.errors import ConfigError, ParameterError
+from drillstring_sim.supervision import popen
 from drillstring_sim import interfaces as ifc
 from drillstring_sim import metrics as M
 
@@ -331,13 +332,15 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
     try:
         # plant first: in lockstep it re-publishes state 0 until a controller answers, so the
         # harness is matched (has state 0) before the controller starts and the run flies
-        plant = subprocess.Popen([_executable("plant_node"), "--ros-args", "--params-file", str(params)],
-                                 env=env, stdout=logs["plant"], stderr=subprocess.STDOUT,
-                                 stdin=subprocess.DEVNULL, start_new_session=True)
+        # each in its own process group (stopped as a group), with the parent-death signal: a compare
+        # that dies (SIGKILL) takes them along (drillstring_sim.supervision)
+        plant = popen([_executable("plant_node"), "--ros-args", "--params-file", str(params)],
+                      env=env, stdout=logs["plant"], stderr=subprocess.STDOUT,
+                      stdin=subprocess.DEVNULL, start_new_session=True)
         procs.append(plant)
         seen = _wait(lambda: harness.latest_t() >= 0.0, timeout_s, procs)
-        ctrl = subprocess.Popen(argv, env=env, stdout=logs["controller"], stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+        ctrl = popen(argv, env=env, stdout=logs["controller"], stderr=subprocess.STDOUT,
+                     stdin=subprocess.DEVNULL, start_new_session=True)
         procs.append(ctrl)
         done = seen and _wait(lambda: harness.latest_t() >= duration - 1e-9, timeout_s, procs)
         if not done:

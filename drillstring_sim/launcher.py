@@ -11,7 +11,10 @@ Sequence: recorder and bridge first, then the plant (started paused, with
 ``pause_at_s`` = the duration) and the controller; once every process is
 connected the plant is resumed, so a recording starts with the first state.
 At the end the plant and controller are stopped, then the recorder and the
-bridge finish their files (SIGINT, then SIGTERM, then SIGKILL).
+bridge finish their files (SIGINT, then SIGTERM, then SIGKILL).  SIGINT, SIGTERM and SIGHUP (a closing
+terminal) to the launcher all end a run that way, with the summary.  Should the launcher die without
+stopping them (SIGKILL, a crash), every child gets SIGTERM from the kernel (its parent-death signal,
+:mod:`drillstring_sim.supervision`) and stops by itself, the recorder and the bridge finishing their files.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ WRITER_STOP_TIMEOUT_S = 20.0  # recorder / bridge: time to finish their files pe
 CONNECT_TIMEOUT_S = 30.0
 LOCKSTEP_RECORD_TIMEOUT_S = 3.0  # command_timeout_s in lockstep while recording (unless --set)
 STALL_TIMEOUT_S = 30.0  # no new state for this long: give up
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)  # each stops the run as Ctrl-C does
 
 
 class RunError(DrillstringError):
@@ -108,7 +112,13 @@ def run_environment(base: dict[str, str] | None = None) -> dict[str, str]:
 
 
 class Child:
-    """One node process; its output is read by a thread (echoed per the verbosity, tail kept)."""
+    """One node process; its output is read by a thread (echoed per the verbosity, tail kept).
+
+    Started in its own session (a Ctrl-C or hang-up of the terminal reaches the launcher only, which
+    stops the children in order) with the parent-death signal (:mod:`drillstring_sim.supervision`): if
+    the launcher dies without stopping it (SIGKILL, a crash), the child gets SIGTERM and stops itself.
+    Start children from the main thread (the signal follows the thread that started the child).
+    """
 
     def __init__(self, name: str, argv: list[str], env: dict[str, str], verbose: bool, stop_timeout: float):
         self.name = name
@@ -116,9 +126,11 @@ class Child:
         self.stop_timeout = stop_timeout
         self.tail: collections.deque[str] = collections.deque(maxlen=20)
         self.expected_exit = False
-        self.proc = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, start_new_session=True, text=True,
-                                     errors="replace", bufsize=1)
+        from drillstring_sim.supervision import popen
+
+        self.proc = popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, start_new_session=True, text=True,
+                          errors="replace", bufsize=1)
         self.verbose = verbose
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
@@ -128,7 +140,7 @@ class Child:
             line = line.rstrip("\n")
             self.tail.append(line)
             if self.verbose or "[WARN]" in line or "[ERROR]" in line or "[FATAL]" in line or "error" in line:
-                print(f"[{self.name}] {line}", file=sys.stderr, flush=True)
+                _echo(f"[{self.name}] {line}")
 
     def poll(self):
         return self.proc.poll()
@@ -163,10 +175,19 @@ class Child:
             try:
                 self.proc.wait(timeout=self.stop_timeout)
             except subprocess.TimeoutExpired:
-                print(f"drillstring run: {self.name} did not stop on {sig.name}", file=sys.stderr)
+                _echo(f"drillstring run: {self.name} did not stop on {sig.name}")
         code = self.proc.wait()
         self.thread.join(timeout=2.0)
         return code
+
+
+def _echo(text: str) -> None:
+    """A line on stderr that never fails: after a terminal hang-up (EIO) the children are still drained
+    (a reader thread that died would leave a child blocked on a full pipe) and stopped in order."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
 
 
 class Monitor:
@@ -445,14 +466,13 @@ def main(argv: list[str]) -> int:
     env = run_environment()
     print(f"drillstring run {case.name}: {clock}, controller {p['controller']}, {duration:g} s simulated at "
           f"{case.settings.rate_hz:g} Hz (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']})", flush=True)
-    interrupted = False
+    interrupted = 0  # the stop signal received (Ctrl-C; SIGTERM; SIGHUP: the terminal closed)
 
-    def on_sigint(signum, frame):
+    def on_signal(signum, frame):
         nonlocal interrupted
-        interrupted = True
+        interrupted = interrupted or signum
 
-    old_int = signal.signal(signal.SIGINT, on_sigint)
-    old_term = signal.signal(signal.SIGTERM, on_sigint)
+    old_signals = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     monitor = Monitor(env)
     children: list[Child] = []
     failures: list[str] = []
@@ -520,7 +540,7 @@ def main(argv: list[str]) -> int:
         if sys.stderr.isatty():
             print(file=sys.stderr)
     except KeyboardInterrupt:
-        interrupted = True
+        interrupted = interrupted or signal.SIGINT
     except BaseException:
         monitor_ok = False
         raise
@@ -534,8 +554,8 @@ def main(argv: list[str]) -> int:
             code = c.stop()
             if not died_before and c.name in ("recorder", "rerun_bridge") and code != 0:
                 failures.append(f"{c.name} exited with status {code} when stopped")
-        signal.signal(signal.SIGINT, old_int)
-        signal.signal(signal.SIGTERM, old_term)
+        for s, handler in old_signals.items():
+            signal.signal(s, handler)
         if not monitor_ok:
             monitor.close()
     try:
@@ -549,7 +569,7 @@ def main(argv: list[str]) -> int:
         monitor.close()
     if interrupted:
         print("drillstring run: interrupted; all processes stopped", file=sys.stderr)
-        return 130
+        return 128 + int(interrupted)  # 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP)
     if failures:
         print("drillstring run: error: " + "; ".join(failures), file=sys.stderr)
         return 1

@@ -14,7 +14,9 @@ import threading
 
 from drillstring_sim.errors import ParameterError
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: SIGINT (Ctrl-C), SIGTERM (also the parent-death signal of :mod:`drillstring_sim.supervision`) and
+#: SIGHUP (a closing terminal): each sets the stop event, so a writer finishes its file
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def default_localhost_discovery() -> bool:
@@ -45,7 +47,7 @@ def default_fastdds_profile(env=None) -> bool:
 
 
 def stop_on_signals(*also: threading.Event) -> tuple[threading.Event, dict]:
-    """SIGINT/SIGTERM set an event the loop polls (no KeyboardInterrupt inside an executor callback).
+    """SIGINT/SIGTERM/SIGHUP set an event the loop polls (no KeyboardInterrupt inside an executor callback).
 
     Returns the event and the handlers it replaced (for :func:`restore_signals`); ``also`` are set too.
     """

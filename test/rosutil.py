@@ -3,7 +3,8 @@
 Every test that starts nodes takes an environment from :func:`ros_env` (a
 unique ``ROS_DOMAIN_ID``, localhost-only discovery and the nodes' Fast DDS
 profile), starts processes with
-:class:`Processes` (which always stops them, SIGINT first) and waits on
+:class:`Processes` (which always stops them, SIGINT first, and whose processes
+die with pytest however it dies) and waits on
 conditions with :func:`wait_for` (a deadline, never a bare sleep).
 """
 
@@ -111,9 +112,12 @@ class Processes:
         self.procs: list[tuple[str, subprocess.Popen, object]] = []
 
     def start(self, name: str, argv: list[str], **kwargs) -> subprocess.Popen:
+        """Start ``argv`` in its own session; it gets SIGTERM when this (pytest) process dies, however
+        (:mod:`drillstring_sim.supervision`: the parent-death signal, from this thread)."""
+        from drillstring_sim.supervision import popen
+
         log = open(self.log_dir / f"{name}.log", "w+b") if self.log_dir else subprocess.DEVNULL
-        proc = subprocess.Popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True, **kwargs)
+        proc = popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True, **kwargs)
         self.procs.append((name, proc, log))
         return proc
 

@@ -10,6 +10,8 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
+
 from rosutil import Processes, executable, wait_for
 from test_launcher import children_of, run_env
 
@@ -91,3 +93,146 @@ def test_plant_killed_stops_the_run_names_it_and_keeps_the_bag(tmp_path):
 
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in read_metadata(bag_dir)["topics_with_message_count"]}
     assert counts["/drillstring/joint_states"] >= 100, counts
+
+
+# -- the parent dies: no child outlives the run ------------------------------------------------------------------
+RUN_EXECUTABLES = {"plant_node", "pid_node", "recorder", "rerun_bridge"}
+GONE_TIMEOUT_S = 10.0  # parent dead -> every child gone (measured: well under this, see the test output)
+
+
+def descendants(pid: int) -> dict[int, str]:
+    """pid -> executable name of every process below ``pid`` (children, their children, ...)."""
+    parent_of, names = {}, {}
+    for task in Path("/proc").iterdir():
+        if not task.name.isdigit():
+            continue
+        try:
+            stat = (task / "stat").read_text()
+            cmd = (task / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        parent_of[int(task.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+        names[int(task.name)] = Path((cmd[1] if len(cmd) > 1 and cmd[1] else cmd[0]).decode()).name
+    found, todo = {}, [pid]
+    while todo:
+        p = todo.pop()
+        for child, ppid in parent_of.items():
+            if ppid == p and child not in found:
+                found[child] = names[child]
+                todo.append(child)
+    return found
+
+
+def alive(pid: int) -> bool:
+    """Running (a zombie waiting for its reaper counts as gone)."""
+    try:
+        return "\nState:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+
+
+def mcap_messages(bag_dir: Path, topic: str = "/drillstring/joint_states") -> int:
+    """Messages on ``topic`` already flushed to the bag's (unfinished) MCAP files."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    n = 0
+    for path in bag_dir.glob("*.mcap"):
+        channels = set()
+        try:
+            with open(path, "rb") as f:
+                for record in StreamReader(f).records:
+                    if isinstance(record, Channel) and record.topic == topic:
+                        channels.add(record.id)
+                    elif isinstance(record, Message) and record.channel_id in channels:
+                        n += 1
+        except Exception:  # noqa: BLE001 - the end of a file being written
+            pass
+    return n
+
+
+def start_recorded_run(procs: Processes, tmp_path: Path):
+    """``drillstring run`` (realtime, 60 s: it is still running when the test acts) recording bag and .rrd,
+    in its own session; returns it, the bag, the .rrd and the pids of every process below it."""
+    bag, rrd = tmp_path / "bag", tmp_path / "run.rrd"
+    proc = procs.start("run", [executable("drillstring"), "run", "fig12", "--clock", "realtime", "--duration", "60",
+                               "--record", str(bag), "--rerun", str(rrd)])
+    try:
+        wait_for(lambda: proc.poll() is not None or mcap_messages(bag) >= 50, 45.0, interval=0.1,
+                 what="joint_states in the bag")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}\n{procs.log('run')}") from None
+    assert proc.poll() is None, procs.log("run")
+    kids = descendants(proc.pid)
+    assert RUN_EXECUTABLES <= set(kids.values()), (kids, procs.log("run"))
+    return proc, bag, rrd, kids
+
+
+def all_gone(kids: dict[int, str], t0: float, what: str) -> float:
+    """Wait until no process of ``kids`` is left; seconds since ``t0`` (the parent's death)."""
+    try:
+        wait_for(lambda: not any(alive(p) for p in kids), GONE_TIMEOUT_S, what=f"every child gone after {what}")
+    finally:
+        left = [p for p in kids if alive(p)]
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+    gone = time.monotonic() - t0
+    print(f"{what}: last child gone {gone:.2f} s after the signal")
+    return gone
+
+
+def assert_files_finished(bag: Path, rrd: Path) -> None:
+    """The recorder wrote metadata.yaml and readable messages, the bridge a complete .rrd."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from drillstring_sim.rerun_log import is_complete, read_rrd
+
+    assert (bag / "metadata.yaml").exists(), sorted(p.name for p in bag.iterdir())
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        states = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                  if c.topic == "/drillstring/joint_states"]
+    assert len(states) >= 50
+    assert list(states[-1].name) == ["turntable", "bit"] and len(states[-1].velocity) == 2
+    assert is_complete(rrd) and len(read_rrd(rrd)["velocities/omega_b"][0]) >= 50
+
+
+@pytest.mark.ros
+def test_launcher_killed_its_children_stop_and_finish_their_files(tmp_path):
+    """SIGKILL of the launcher (no handler runs): the children get their parent-death signal (SIGTERM)."""
+    with Processes(run_env(), tmp_path) as procs:
+        proc, bag, rrd, kids = start_recorded_run(procs, tmp_path)
+        t0 = time.monotonic()
+        proc.kill()
+        all_gone(kids, t0, "SIGKILL")
+        assert proc.wait(timeout=5) == -signal.SIGKILL
+    assert_files_finished(bag, rrd)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("how", ["SIGHUP to the process group", "SIGHUP to every process", "SIGTERM"])
+def test_launcher_hangup_or_terminate_stops_everything_and_prints_a_summary(tmp_path, how):
+    """As a closing terminal does (SIGHUP to the launcher's group; the children have their own sessions, the
+    launcher stops them in order) or a service manager (SIGTERM): handled as Ctrl-C.  "every process": the
+    hang-up also reaches each child at once (as if they shared the terminal), each stops by itself."""
+    with Processes(run_env(), tmp_path) as procs:
+        proc, bag, rrd, kids = start_recorded_run(procs, tmp_path)
+        t0 = time.monotonic()
+        if how == "SIGTERM":
+            sig = signal.SIGTERM
+            proc.send_signal(sig)
+        else:
+            sig = signal.SIGHUP
+            os.killpg(proc.pid, sig)
+            if how == "SIGHUP to every process":
+                for pid in kids:
+                    os.kill(pid, sig)
+        all_gone(kids, t0, how)
+        code = proc.wait(timeout=GONE_TIMEOUT_S)
+        out = procs.log("run")
+    assert code == 128 + sig, out
+    assert "summary (fig12, realtime)" in out and re.search(r"heard \d+ states", out), out
+    assert "interrupted; all processes stopped" in out.splitlines()[-1], out
+    assert "Traceback" not in out and "did not stop" not in out, out
+    assert_files_finished(bag, rrd)
+
