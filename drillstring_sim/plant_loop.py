@@ -16,8 +16,9 @@ Commands (``docs/interfaces.md``):
 * plain (``torque_cmd`` / ``velocity_cmd``, ``std_msgs/Float64``): the first valid command
   received after a state is published answers it; further ones before the next state are
   ignored (``unpaired``).  After the plant re-sent a state, answers to the copies arrive too: a
-  plain answer is then followed by a short drain (``drain_s``) that swallows them before the
-  next state goes out.  No count is kept that one message could shift for good.
+  plain answer is then followed by a drain that swallows them before the next state goes out,
+  until one answer per copy came or ``drain_s`` passed.  That count lives for one state only:
+  no count is kept that one message could shift for good.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ class Lockstep:
     :meth:`take` hands over the answer.
     """
 
-    def __init__(self, resend_after_s: float = 0.1, drain_s: float = 0.02) -> None:
+    def __init__(self, resend_after_s: float = 0.1, drain_s: float = 0.2) -> None:
         self.resend_after_s = resend_after_s
         self.drain_s = drain_s
         self.stamp: int | None = None  # the state waiting for (or holding) its answer
@@ -55,6 +56,7 @@ class Lockstep:
         self.last_sent = 0.0
         self.copies = 0  # re-sent copies of the waiting state
         self.drain_until = -math.inf
+        self.plain_seen = 0  # plain commands received for the waiting state (its answer and the copies')
         self.ignored = dict.fromkeys(IGNORED_KINDS, 0)
         self.answers = {"stamped": 0, "plain": 0}
 
@@ -64,6 +66,7 @@ class Lockstep:
         self.first_sent = self.last_sent = now
         self.copies = 0
         self.drain_until = -math.inf
+        self.plain_seen = 0
 
     def command(self, value: float, now: float, stamp: int | None = None) -> str:
         """Offer a valid command (``stamp`` None: a plain Float64 one); returns ``answer`` or why it was ignored."""
@@ -79,9 +82,13 @@ class Lockstep:
                 self.answers["stamped"] += 1
                 return "answer"
         elif self.stamp is None or self.answered:
-            kind = "repeat" if self.answered and now < self.drain_until else "unpaired"
+            kind = "unpaired"
+            if self.answered and now < self.drain_until and self.plain_seen <= self.copies:
+                kind = "repeat"
+                self.plain_seen += 1
         else:
             self.answered, self.value = True, value
+            self.plain_seen = 1
             self.answers["plain"] += 1
             if self.copies:
                 self.drain_until = now + self.drain_s
@@ -101,8 +108,9 @@ class Lockstep:
         self.last_sent = now
 
     def ready(self, now: float) -> bool:
-        """The waiting state has its answer (and the drain after a plain answer to a re-sent state is over)."""
-        return self.answered and now >= self.drain_until
+        """The waiting state has its answer (and the drain after a plain answer to a re-sent state is over:
+        an answer per copy came, or ``drain_s`` passed)."""
+        return self.answered and (now >= self.drain_until or self.plain_seen > self.copies)
 
     def take(self) -> float:
         """The answer; the state is done (the next :meth:`published` opens the next one)."""
@@ -115,6 +123,7 @@ class Lockstep:
         self.stamp, self.answered, self.value = None, False, None
         self.copies = 0
         self.drain_until = -math.inf
+        self.plain_seen = 0
 
 
 class LatestCommand:

@@ -74,7 +74,7 @@ class Plant:
 
     def __init__(self, net: Net, faults: dict | None = None) -> None:
         self.net = net
-        self.lock = Lockstep(resend_after_s=0.1, drain_s=0.02)
+        self.lock = Lockstep(resend_after_s=0.1, drain_s=0.2)
         self.stats = LoopStatistics()
         self.faults = dict(faults or {})
         self.controllers: list[Controller] = []
@@ -114,9 +114,9 @@ class Plant:
                 self.stats.resend()
                 self.send(stamp)
                 continue
-            wake = min(self.net.next_time(), self.lock.last_sent + self.lock.resend_after_s,
-                       self.lock.drain_until if self.lock.answered else float("inf"))
-            self.net.run_until(max(wake, now))
+            wake = min(self.net.next_time(), self.lock.drain_until if self.lock.answered
+                       else self.lock.last_sent + self.lock.resend_after_s)
+            self.net.run_until(max(wake + 1e-12, now))  # just past the due time (float rounding)
 
 
 def closed_loop(faults=None, steps=200, stamped=True, controllers=None):
@@ -139,7 +139,7 @@ def assert_exact_and_full_pace(plant: Plant, steps: int, allowed_delay_s: float,
     elapsed = plant.net.now
     print(f"{steps} steps in {elapsed:.4f} s (full pace {full_pace_s(steps):.4f} s), "
           f"resends {plant.stats.total['resends']}, ignored {plant.lock.ignored}")
-    assert elapsed <= full_pace_s(steps) + allowed_delay_s + 1e-9
+    assert elapsed <= full_pace_s(steps) + allowed_delay_s + 1e-6
     # back at full pace: the last 100 steps took no longer than 100 undisturbed ones
     assert plant.stats.total["answer_wait_s"] < steps * 2 * LAT + allowed_delay_s + 1e-6
 
@@ -157,20 +157,21 @@ def test_undisturbed_loop_runs_at_full_pace(stamped):
 @pytest.mark.parametrize("stamped", [True, False], ids=["stamped", "plain"])
 def test_lost_state_is_re_sent_once(stamped):
     plant = closed_loop({("state", K, 1): "drop"}, stamped=stamped)
-    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + 0.02, max_resends=1)
+    # plain: the answer to the lost original never comes, so the drain runs its full 0.2 s
+    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + (0.01 if stamped else 0.21), max_resends=1)
 
 
 @pytest.mark.parametrize("stamped", [True, False], ids=["stamped", "plain"])
 def test_lost_answer_is_recovered_by_one_re_send(stamped):
     plant = closed_loop({("answer", K, 1): "drop"}, stamped=stamped)
-    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + 0.02, max_resends=1)
+    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + (0.01 if stamped else 0.21), max_resends=1)
 
 
 @pytest.mark.parametrize("stamped", [True, False], ids=["stamped", "plain"])
 def test_answer_delayed_past_a_re_send_does_not_shift_the_pairing(stamped):
     # the original answer comes 0.105 s late, just after the copy's answer: both arrive, one is used
     plant = closed_loop({("answer", K, 1): 0.105}, stamped=stamped)
-    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + 0.02, max_resends=1)
+    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + 0.01, max_resends=1)
     assert sum(plant.lock.ignored.values()) == 1
 
 
@@ -186,7 +187,7 @@ def test_duplicate_plain_answer_keeps_full_pace():
     plant = closed_loop({("answer", K, 1): "duplicate"}, stamped=False)
     assert len(plant.applied) == 200
     assert plant.stats.total["resends"] == 0
-    assert plant.net.now <= full_pace_s(200) + 1e-9
+    assert plant.net.now <= full_pace_s(200) + 1e-6
 
 
 def test_reordered_answers_of_two_controllers_first_valid_wins():
@@ -220,13 +221,14 @@ def test_controller_restart_resumes_with_the_waiting_state(stamped):
 
     plant = closed_loop(controllers=restart)
     # the new controller gets the waiting state with the first re-send after it started
-    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.5, max_resends=4)
+    # plain: the drain also waits out (0.2 s) the answers to copies sent while no controller was there
+    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.5 if stamped else 0.7, max_resends=4)
 
 
 def test_reordered_plain_answer_after_a_copy_is_drained():
     # the copy's answer overtakes the original's: the drain swallows the second one
     plant = closed_loop({("answer", K, 1): 0.1015}, stamped=False)
-    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + 0.02, max_resends=1)
+    assert_exact_and_full_pace(plant, 200, allowed_delay_s=0.1 + 0.01, max_resends=1)
 
 
 def test_lockstep_rejects_taking_without_an_answer():
