@@ -50,6 +50,7 @@ import yaml
 
 from drillstring_pid.controllers import CONTROLLERS, case_gains, make
 from drillstring_sim.cases import NAMESPACE, case_names, load_case, parse_set
+from drillstring_sim.cli_args import ArgumentParser, number, output_dir
 from drillstring_sim.errors import ConfigError, ParameterError
 from drillstring_sim.supervision import popen
 from drillstring_sim import interfaces as ifc
@@ -319,6 +320,25 @@ def _wait(cond, timeout: float, procs) -> bool:
     return False
 
 
+def stamp_findings(diagnostics: dict, notes: list[str]) -> list[str]:
+    """Conformance of the command stamps, from the plant's /diagnostics: violations (notes appended to ``notes``).
+
+    A stamped command (``/drillstring/joint_command``) must carry the stamp of the state it answers: a stamp of
+    no published state (``ignored_commands_future``) is a violation; answers to re-sent copies that came after
+    the step (``ignored_commands_stale``) are normal. Plain Float64 answers are paired by arrival: a note.
+    """
+    violations = []
+    future = int(diagnostics.get("ignored_commands_future", "0") or 0)
+    if future:
+        violations.append(f"{future} command(s) stamped with a time of no published state (the stamp must be "
+                          f"the header.stamp of the joint_states answered)")
+    plain = int(diagnostics.get("plain_answers", "0") or 0)
+    if plain:
+        notes.append(f"{plain} state(s) answered with unstamped Float64 commands (paired by arrival; publish "
+                     f"{ifc.JOINT_COMMAND} for exact pairing)")
+    return violations
+
+
 def run_lockstep(case, label: str, argv: list[str], duration: float, params: Path, log_dir: Path,
                  harness: Harness, *, reset_check_s: float, timeout_s: float) -> Outcome:
     """One controller process against a lockstep plant; trace plus conformance findings."""
@@ -399,6 +419,7 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         out.notes.append(f"{last['late_answers']} late answer(s) in lockstep (waited for; loaded machine?)")
     if int(last.get("rejected_commands", "0")):
         out.violations.append(f"non-finite command(s): the plant rejected {last['rejected_commands']}")
+    out.violations.extend(stamp_findings(last, out.notes))
     if not last:
         out.notes.append("no /diagnostics heard from the plant: fallback and rejected commands not checked")
     out.wall_s = time.monotonic() - t0
@@ -462,7 +483,7 @@ def plot(path: Path, outcomes: list[Outcome], setpoint: float | None, title: str
 
 # -- command line ------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="drillstring compare",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run one case with several controllers in lockstep with the plant node (over ROS 2 "
@@ -474,7 +495,9 @@ def build_parser() -> argparse.ArgumentParser:
                "  drillstring compare fig12 --controllers stiff-pi --external 'python3 my_controller.py'\n"
                "  drillstring compare fig12 --offline          (built-in controllers on the core, no ROS)\n"
                "\nAn external controller subscribes /drillstring/joint_states (sensor_msgs/JointState) and\n"
-               "publishes one std_msgs/Float64 on /drillstring/turntable/torque_cmd [N·m] per state; the case\n"
+               "publishes one stamped command per state on /drillstring/joint_command (sensor_msgs/JointState,\n"
+               "joint turntable, effort [N·m], header.stamp of the state) or a std_msgs/Float64 on\n"
+               "/drillstring/turntable/torque_cmd [N·m]; the case\n"
                "is in the ROS parameter file $DRILLSTRING_PARAMS_FILE.\n"
                "\ncases: " + ", ".join(case_names()))
     ap.add_argument("case", metavar="CASE|FILE.yaml")
@@ -484,15 +507,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="an executable speaking the topic contract (repeatable; LABEL=CMD names it)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="case override, e.g. setpoint_rad_s=5, W_ob=9e4, softspeed.K_p=400")
-    ap.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the case's)")
-    ap.add_argument("--out", default="compare", metavar="DIR", help="output directory (default ./compare)")
+    ap.add_argument("--duration", type=number("seconds"), metavar="S", help="simulated seconds (default: the case's)")
+    ap.add_argument("--out", type=output_dir, default="compare", metavar="DIR",
+                    help="output directory (default ./compare)")
     ap.add_argument("--offline", action="store_true", help="run the built-in controllers on the core, no ROS")
-    ap.add_argument("--reset-check", type=float, default=3.0, metavar="S",
+    ap.add_argument("--reset-check", type=number("seconds"), default=3.0, metavar="S",
                     help="simulated seconds re-run after ~/reset to check the controller resets (0: skip)")
-    ap.add_argument("--domain-id", type=int, metavar="N",
+    ap.add_argument("--domain-id", type=number(integer=True), metavar="N",
                     help="ROS_DOMAIN_ID for the harness and its processes (default: $ROS_DOMAIN_ID); use a "
                          "domain no other plant is running in")
-    ap.add_argument("--timeout", type=float, default=120.0, metavar="S",
+    ap.add_argument("--timeout", type=number("seconds"), default=120.0, metavar="S",
                     help="wall-clock limit per run before the controller is declared stalled")
     return ap
 

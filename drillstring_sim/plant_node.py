@@ -98,7 +98,7 @@ EXECUTORS = ("events", "single_threaded")
 START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode", "wait_for_subscribers", "stats_file")  # clock_mode: sets the QoS
 ACK_TIMEOUT_S = 12.0  # at shutdown: wait this long for subscribers to acknowledge what was published [s]
 RESEND_AFTER_S = 0.1  # lockstep: re-send the waiting state when its answer is this late, and this often [s]
-DRAIN_S = 0.02  # lockstep, plain command after a re-send: answers to the copies are swallowed this long [s]
+DRAIN_S = 0.2  # lockstep, plain command after a re-send: answers to the copies are awaited at most this long [s]
 SUBSCRIBER_WAIT_S = 30.0  # wait_for_subscribers: longest wait before the first state [s]
 STREAM_DEPTH = 10000  # history of the per-period topics (10 s at 1 kHz)
 JITTER_BIN_S = 10e-6
@@ -784,9 +784,9 @@ def build_node():
             waited = lock.waiting_s(now)
             publishers = sum(self.count_publishers(t) for t in self._command_topics()) if (
                 waited > s.command_timeout_s or lock.due_resend(now)) else 1
-            if lock.due_resend(now) and publishers:
+            if lock.due_resend(now):
                 # no answer yet: re-send the state (a new sample also makes the middleware repair a lost one
-                # at once instead of at its next heartbeat); with no controller there, nothing is sent
+                # at once instead of at its next heartbeat, and a subscriber that joined late gets it)
                 self.resend_state()
             if self.steps_total == 0 and not self.ever_commanded:
                 if waited > s.command_timeout_s and (self._warned_at is None or now - self._warned_at > max(

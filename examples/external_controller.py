@@ -2,11 +2,18 @@
 """A controller of the drill-string plant in plain rclpy, written against docs/interfaces.md only.
 
 A PI controller on the bit speed (not the paper's PID): it answers every
-``/drillstring/joint_states`` message with one ``/drillstring/turntable/torque_cmd``
-and uses the message stamp as its time, so it works in lockstep and realtime alike.
+``/drillstring/joint_states`` message with one command and uses the message stamp as its
+time, so it works in lockstep and realtime alike.  Both command forms of the contract:
+
+* ``stamped:=true`` (default): ``/drillstring/joint_command``, a ``sensor_msgs/JointState``
+  with joint ``turntable``, ``effort`` = the torque, ``header.stamp`` = the stamp of the
+  state answered (the plant pairs command and state exactly, whatever the middleware does);
+* ``stamped:=false``: ``/drillstring/turntable/torque_cmd``, a bare ``std_msgs/Float64``
+  (the plant takes the first command after each state).
 
     drillstring run fig12 --controller none --set expect_controller=true &   # plant waits for us
     python examples/external_controller.py --ros-args -p setpoint_rad_s:=10.0
+    python examples/external_controller.py --ros-args -p stamped:=false
 """
 
 import math
@@ -25,10 +32,14 @@ class BitSpeedPI(Node):
         self.setpoint = self.declare_parameter("setpoint_rad_s", 12.0).value  # [rad/s]
         self.k_p = self.declare_parameter("k_p", 400.0).value  # [N·m·s/rad]
         self.k_i = self.declare_parameter("k_i", 40.0).value  # [N·m/rad]
+        self.stamped = self.declare_parameter("stamped", True).value
         self.integral = 0.0  # [N·m]
         self.t_prev = None
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub = self.create_publisher(Float64, "turntable/torque_cmd", qos)
+        if self.stamped:
+            self.pub = self.create_publisher(JointState, "joint_command", qos)
+        else:
+            self.pub = self.create_publisher(Float64, "turntable/torque_cmd", qos)
         self.create_subscription(JointState, "joint_states", self.on_state, qos)
 
     def on_state(self, msg):
@@ -41,7 +52,13 @@ class BitSpeedPI(Node):
             self.integral = 0.0
         self.t_prev = t
         torque = self.k_p * error + self.integral
-        self.pub.publish(Float64(data=torque if math.isfinite(torque) else 0.0))
+        torque = torque if math.isfinite(torque) else 0.0
+        if self.stamped:
+            cmd = JointState(name=["turntable"], effort=[torque])
+            cmd.header.stamp = msg.header.stamp  # the state this command answers
+            self.pub.publish(cmd)
+        else:
+            self.pub.publish(Float64(data=torque))
 
 
 def main():

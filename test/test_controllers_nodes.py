@@ -17,7 +17,7 @@ def test_help_lists_parameters_with_units(exe):
     assert out.returncode == 0
     for name in ("setpoint_rad_s", "K_p", "K_i", "u_max_nm", "anti_windup", "use_sim_time"):
         assert name in out.stdout
-    assert "/drillstring/joint_states" in out.stdout and "/drillstring/turntable/torque_cmd" in out.stdout
+    assert "/drillstring/joint_states" in out.stdout and "/drillstring/joint_command" in out.stdout
 
 
 @pytest.mark.ros

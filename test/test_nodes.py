@@ -27,7 +27,9 @@ def node_env() -> dict[str, str]:
 class Listener:
     """A test-local node in its own context: records what the plant publishes, optionally controls it."""
 
-    def __init__(self, env: dict[str, str], controller=None):
+    def __init__(self, env: dict[str, str], controller=None, stamped: bool = False):
+        """``controller(row)`` answers each state: a number (one command), None (no answer), or with
+        ``stamped`` a list of (stamp_ns, value) commands to send (scripted faults)."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -47,7 +49,9 @@ class Listener:
         self.sent: list[tuple[float, float]] = []
         self.controller = controller
         self.lock = threading.Lock()
-        self.pub = self.node.create_publisher(Float64, ifc.TORQUE_CMD, qos) if controller else None
+        self.stamped = stamped
+        self.pub = None if controller is None else self.node.create_publisher(
+            JointState, ifc.JOINT_COMMAND, qos) if stamped else self.node.create_publisher(Float64, ifc.TORQUE_CMD, qos)
         self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, qos)
         self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, qos)
         self.executor = EventsExecutor(context=self.context)
@@ -69,8 +73,20 @@ class Listener:
             from std_msgs.msg import Float64
 
             u = self.controller(row)
+            if u is None:
+                return
             self.sent.append((t, u))
-            self.pub.publish(Float64(data=float(u)))
+            if not self.stamped:
+                self.pub.publish(Float64(data=float(u)))
+                return
+            from builtin_interfaces.msg import Time
+            from sensor_msgs.msg import JointState
+
+            for stamp, value in (u if isinstance(u, list) else [(m.header.stamp.sec * 10**9
+                                                                 + m.header.stamp.nanosec, u)]):
+                cmd = JointState(name=[ifc.COMMAND_JOINT], effort=[float(value)])
+                cmd.header.stamp = Time(sec=stamp // 10**9, nanosec=stamp % 10**9)
+                self.pub.publish(cmd)
 
     def _on_diag(self, m):
         for s in m.status:
@@ -323,8 +339,10 @@ def test_pause_step_resume_reset_services(tmp_path):
         listener.close()
 
 
-def test_example_external_controller_drives_the_plant(tmp_path):
-    """examples/external_controller.py (PI on the bit speed) closes the loop over the documented topics."""
+@pytest.mark.parametrize("stamped", ["true", "false"], ids=["joint_command", "torque_cmd"])
+def test_example_external_controller_drives_the_plant(tmp_path, stamped):
+    """examples/external_controller.py (PI on the bit speed) closes the loop over the documented topics,
+    with stamped (joint_command) and with plain (Float64 torque_cmd) commands."""
     env = node_env()
     listener = Listener(env)
     try:
@@ -332,7 +350,7 @@ def test_example_external_controller_drives_the_plant(tmp_path):
             procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "W_ob:=0.0"))
             procs.start("controller", [sys.executable,
                                        str(REPO / "examples" / "external_controller.py"),
-                                       "--ros-args", "-p", "setpoint_rad_s:=8.0"])
+                                       "--ros-args", "-p", "setpoint_rad_s:=8.0", "-p", f"stamped:={stamped}"])
             wait_for(lambda: listener.last_t() >= 100.0, 90.0, interval=0.1, what="100 s simulated")
     finally:
         listener.close()

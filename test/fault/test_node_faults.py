@@ -231,7 +231,7 @@ def test_controllers_warn_of_silence_only_once_the_plant_ran(tmp_path):
             procs.start("pid", pid_argv("state_timeout_s:=0.3"))
             procs.start("ztorque", [executable("ztorque_node"), "--ros-args", "-p", "state_timeout_s:=0.3"])
             wait_for(lambda: listener.node.count_subscribers(ifc.JOINT_STATES) >= 3 and listener.node.count_publishers(
-                ifc.TORQUE_CMD) >= 2, 30.0, what="both controllers matched")
+                ifc.JOINT_COMMAND) >= 2, 30.0, what="both controllers matched")
             # the paused plant publishes its initial state again on ~/reset: both controllers answer it
             from std_srvs.srv import Trigger
 
