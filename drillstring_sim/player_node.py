@@ -4,9 +4,20 @@
     drillstring play BAG ...                            (the same)
 
 Messages are published as the recorded CDR bytes, at the recorded (log =
-receive) times scaled by ``--rate``, each topic with the QoS its publishers
-offered when it was recorded (history depth raised to 1000 so a slow
-subscriber of a reliable topic is not overrun).  ``--clock HZ`` publishes
+receive) times scaled by ``--rate``, each topic with the reliability and
+durability its publishers offered when it was recorded.  A reliable topic
+keeps all unacknowledged messages (KEEP_ALL): when a reliable subscriber falls
+behind (a recorder at a high ``--rate``), the publisher's history fills and
+publishing waits until it acknowledges (at most ``--ack-timeout`` s per
+message), so the player plays slower than asked instead of overwriting
+messages the subscriber has not got (keep-last 1000 did, silently).
+``--wait-for-acks K`` also waits every K messages of a topic until every
+subscriber acknowledged them (tighter, but each wait lasts until the
+middleware's next heartbeat).  At the end (also after Ctrl-C) the player waits,
+at most ``--ack-timeout`` s, until every subscriber acknowledged everything,
+then names by topic what was not acknowledged and what it did not publish,
+and the achieved rate if it fell behind the requested one (docs/bags.md,
+"Replaying faster than the subscribers").  ``--clock HZ`` publishes
 ``/clock`` from bag time (default 40 Hz, as ``ros2 bag play --clock``) so
 nodes with ``use_sim_time`` run against the replay; the bag's own ``/clock``
 topic is then not replayed.  Without ``--clock`` a recorded ``/clock`` (the
@@ -35,7 +46,7 @@ from drillstring_sim.bag import BagError, BagReader
 from drillstring_sim.errors import DrillstringError
 from drillstring_sim.node_args import parse_tool_args
 
-DEPTH = 1000
+DEPTH = 1000  # history of a best-effort topic (a reliable one keeps all until acknowledged)
 
 
 def build_parser(prog: str = "player") -> argparse.ArgumentParser:
@@ -63,18 +74,26 @@ def build_parser(prog: str = "player") -> argparse.ArgumentParser:
     p.add_argument("--start-paused", action="store_true", help="start paused (resume with ~/resume)")
     p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                    help="before playing, wait up to S seconds until every replayed topic has a subscriber")
+    p.add_argument("--wait-for-acks", type=int, default=0, metavar="K",
+                   help="every K messages of a reliable topic, wait until every subscriber acknowledged them "
+                        "(0: never, the default; slow: each wait lasts until the next heartbeat, up to 3 s)")
+    p.add_argument("--ack-timeout", type=float, default=30.0, metavar="S",
+                   help="longest wait for subscribers' acknowledgements: per message while playing (then it "
+                        "is given up), per --wait-for-acks wait, and before exiting (default 30 s)")
     return p
 
 
 def _check_args(args) -> None:
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise DrillstringError(f"--rate={args.rate!r}: must be a finite number > 0")
-    for name in ("start_offset", "delay", "clock", "playback_duration", "wait_for_subscribers"):
+    for name in ("start_offset", "delay", "clock", "playback_duration", "wait_for_subscribers", "ack_timeout"):
         v = getattr(args, name)
         if not (math.isfinite(v) and v >= 0):
             raise DrillstringError(f"--{name.replace('_', '-')}={v!r}: must be a finite number >= 0")
     if args.clock > 1000:
         raise DrillstringError(f"--clock={args.clock!r}: at most 1000 Hz")
+    if args.wait_for_acks < 0:
+        raise DrillstringError(f"--wait-for-acks={args.wait_for_acks!r}: must be >= 0 (0: never)")
 
 
 class Timeline:
@@ -88,6 +107,8 @@ class Timeline:
         self._wall0 = now()
         self._bag0 = bag_start_ns
         self.next_requested = 0
+        self._paused_s = 0.0  # wall time spent paused (before the current pause)
+        self._paused_at = self._wall0
 
     def bag_now(self) -> int:
         with self.cond:
@@ -109,9 +130,18 @@ class Timeline:
         with self.cond:
             if paused != self.paused:
                 self._reanchor()
+                if paused:
+                    self._paused_at = self._now()
+                else:
+                    self._paused_s += self._now() - self._paused_at
                 self.paused = paused
                 self._reanchor()
             self.cond.notify_all()
+
+    def paused_s(self) -> float:
+        """Wall time spent paused so far."""
+        with self.cond:
+            return self._paused_s + (self._now() - self._paused_at if self.paused else 0.0)
 
     def request_next(self) -> bool:
         """While paused: let one more message through (rosbag2's play_next)."""
@@ -147,6 +177,8 @@ class Timeline:
 
 def make_node(reader: BagReader, args, stop: threading.Event):
     from rcl_interfaces.msg import SetParametersResult
+    from rclpy.duration import Duration
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -168,6 +200,7 @@ def make_node(reader: BagReader, args, stop: threading.Event):
                 log.info("--clock: the bag's own /clock topic is not replayed")
                 selected.discard(interfaces.CLOCK)
             self.pubs = {}
+            reliable = []
             for name in sorted(selected & set(reader.topics)):
                 info = reader.topics[name]
                 try:
@@ -175,8 +208,20 @@ def make_node(reader: BagReader, args, stop: threading.Event):
                 except (ImportError, AttributeError, ValueError):
                     log.warning(f"topic {name}: message type {info.type} not installed, not replayed")
                     continue
-                self.pubs[name] = self.create_publisher(msg_type, name, self._qos(info.offered_qos))
+                qos = self._qos(info.offered_qos)
+                self.pubs[name] = self.create_publisher(msg_type, name, qos)
+                if qos.reliability == ReliabilityPolicy.RELIABLE:
+                    reliable.append(name)
             self.topics = set(self.pubs)
+            # per reliable topic: messages published since every subscriber last acknowledged all (an
+            # upper bound of the unacknowledged ones); messages given up (no room for --ack-timeout s,
+            # then none until everything is acknowledged: the topics stalled meanwhile)
+            self.unacked = dict.fromkeys(reliable, 0)
+            self.dropped: dict[str, int] = {}
+            self.stalled: set[str] = set()
+            self.blocked_s = 0.0  # wall time spent waiting for subscribers
+            self.bag_s = self.wall_s = self.late_s = 0.0  # bag time played, wall time playing, behind schedule
+            self.acked_after_s: float | None = None  # after the end: until every subscriber had everything
             self.start_ns = reader.start_ns + int(args.start_offset * 1e9)
             self.end_ns = self.start_ns + int(args.playback_duration * 1e9) if args.playback_duration else None
             self.timeline = Timeline(self.start_ns, args.rate, paused=args.start_paused)
@@ -195,7 +240,7 @@ def make_node(reader: BagReader, args, stop: threading.Event):
         def _qos(offered) -> QoSProfile:
             reliable = bool(offered) and all(q.reliability == "reliable" for q in offered) or not offered
             latched = bool(offered) and all(q.durability == "transient_local" for q in offered)
-            return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+            return QoSProfile(history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST, depth=DEPTH,
                               reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
@@ -241,24 +286,101 @@ def make_node(reader: BagReader, args, stop: threading.Event):
             resp.message = "paused" if self.timeline.paused else "playing"
             return resp
 
+        def wait_acked(self, topic: str, timeout: float, stop: threading.Event | None = None) -> bool:
+            """Wait until every reliable subscriber of ``topic`` acknowledged everything published on it
+            (at most ``timeout`` s; returns early, False, once ``stop`` is set)."""
+            deadline = time.monotonic() + timeout
+            while True:
+                left = deadline - time.monotonic()
+                if self.pubs[topic].wait_for_all_acked(Duration(nanoseconds=int(min(max(left, 0.0), 0.1) * 1e9))):
+                    self.unacked[topic] = 0
+                    return True
+                if left <= 0 or (stop is not None and stop.is_set()):
+                    return False
+
+        def _publish(self, topic: str, data: bytes) -> None:
+            """Publish one message, paced to the reliable subscribers: while the history is full of
+            messages one has not acknowledged, Fast DDS blocks (100 ms) and fails; retried for at most
+            --ack-timeout s, then the message is given up and counted, and so is every further one of
+            the topic until its subscribers acknowledged everything.  --wait-for-acks waits here too."""
+            t0 = time.monotonic()
+            if topic in self.stalled:
+                if not self.pubs[topic].wait_for_all_acked(Duration(nanoseconds=0)):
+                    self.dropped[topic] += 1
+                    return
+                self.stalled.discard(topic)
+            try:
+                while True:
+                    try:
+                        self.pubs[topic].publish(data)
+                        break
+                    except _rclpy.RCLError:
+                        if stop.is_set():
+                            return
+                        if time.monotonic() - t0 >= args.ack_timeout:
+                            self.dropped[topic] = self.dropped.get(topic, 0) + 1
+                            self.stalled.add(topic)
+                            return
+                self.published += 1
+                if topic in self.unacked:
+                    self.unacked[topic] += 1
+                    if args.wait_for_acks and self.unacked[topic] >= args.wait_for_acks:
+                        self.wait_acked(topic, args.ack_timeout, stop)
+            finally:
+                dt = time.monotonic() - t0
+                if dt > 0.001:  # a publish takes microseconds: longer is waiting for a subscriber
+                    self.blocked_s += dt
+
         def play(self) -> None:
             """Playback thread: publish every selected message at its time; loops if asked."""
+            t0, paused0 = time.monotonic(), self.timeline.paused_s()
             try:
                 while not stop.is_set():
                     self.timeline.jump(self.start_ns)
-                    for m in reader.messages(self.topics, start_ns=self.start_ns):
-                        if self.end_ns is not None and m.log_time_ns > self.end_ns:
-                            break
-                        if not self.timeline.wait_until(m.log_time_ns, stop):
-                            return
-                        self.pubs[m.topic].publish(m.data)
-                        self.published += 1
+                    last, late = None, 0
+                    try:
+                        for m in reader.messages(self.topics, start_ns=self.start_ns):
+                            if self.end_ns is not None and m.log_time_ns > self.end_ns:
+                                break
+                            if not self.timeline.wait_until(m.log_time_ns, stop):
+                                return
+                            self._publish(m.topic, m.data)
+                            last, late = m.log_time_ns, self.timeline.bag_now() - m.log_time_ns
+                    finally:
+                        if last is not None:  # this round: bag time played, how far behind its schedule
+                            self.bag_s += (last - self.start_ns) / 1e9
+                            self.late_s += max(late, 0) / 1e9 / self.timeline.rate
                     if not args.loop:
                         return
             except BagError as exc:
                 self.error = str(exc)
             finally:
+                self.wall_s = time.monotonic() - t0 - (self.timeline.paused_s() - paused0)
                 stop.set()
+
+        def report(self, cut: threading.Event) -> list[str]:
+            """At the end: wait (at most --ack-timeout, or until ``cut`` is set) until every subscriber
+            acknowledged everything; warnings for what was not (by topic), and for a rate not held."""
+            deadline = time.monotonic() + args.ack_timeout
+            pending = [t for t, n in self.unacked.items() if n]
+            missing = {t: self.unacked[t] for t in pending
+                       if not self.wait_acked(t, max(deadline - time.monotonic(), 0.0), cut)}
+            self.acked_after_s = None if missing else time.monotonic() - deadline + args.ack_timeout
+            lines = []
+            if missing:
+                when = "when a signal cut the wait short" if cut.is_set() else f"within {args.ack_timeout} s of the end"
+                lines.append(f"not acknowledged by every subscriber {when} (lost to them): "
+                             + ", ".join(f"{t} (some of its last {n} messages)" for t, n in missing.items()))
+            if self.dropped:
+                lines.append(f"not published (a subscriber made no room for {args.ack_timeout} s, then until it "
+                             "acknowledged everything; lost to every subscriber): "
+                             + ", ".join(f"{t} ({n} messages)" for t, n in self.dropped.items()))
+            scheduled = self.wall_s - self.late_s
+            if self.bag_s > 0 and scheduled > 0 and self.wall_s > 1.05 * scheduled:
+                lines.append(f"could not hold rate {self.timeline.rate:g}: achieved {self.bag_s / self.wall_s:.3g} "
+                             f"({self.late_s:.2f} s behind schedule at the end; waited {self.blocked_s:.2f} s in all "
+                             "for subscribers to acknowledge)")
+            return lines
 
     return Player()
 
@@ -307,11 +429,18 @@ def main(argv: list[str] | None = None, prog: str = "player") -> int:
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
         thread.join(timeout=2.0)
+        was_interrupted = interrupted.is_set()
+        interrupted.clear()  # a (further) signal now cuts the wait for acknowledgements short
+        for line in node.report(cut=interrupted):
+            log.warning(line)
         if node.error:
             print(f"{prog}: error: {node.error}", file=sys.stderr)
             return 2
-        log.info(f"Playback {'interrupted' if interrupted.is_set() else 'finished'}: "
-                 f"{node.published} messages published")
+        rate = f", achieved rate {node.bag_s / node.wall_s:.3g}" if node.wall_s > 0 and node.bag_s > 0 else ""
+        log.info(f"Playback {'interrupted' if was_interrupted else 'finished'}: "
+                 f"{node.published} messages published in {node.wall_s:.2f} s ({node.bag_s:.3f} s of bag time"
+                 f"{rate}, requested {node.timeline.rate:g})"
+                 + ("" if node.acked_after_s is None else f"; all acknowledged {node.acked_after_s:.2f} s later"))
         return 0
     finally:
         shutdown(node, old)
