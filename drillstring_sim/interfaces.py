@@ -16,6 +16,19 @@ JOINT_NAMES = ("turntable", "bit")  # position rad, velocity rad/s, effort N·m 
 JOINT_COMMAND = "/drillstring/joint_command"
 COMMAND_JOINT = "turntable"
 
+def joint_command_value(name, effort, velocity) -> tuple[str, float] | None:
+    """``("torque_cmd", T_m)`` or ``("velocity_cmd", omega_r)`` from a joint_command message's fields, else None."""
+    try:
+        i = list(name).index(COMMAND_JOINT)
+    except ValueError:
+        return None
+    if len(effort) > i:
+        return "torque_cmd", float(effort[i])
+    if len(velocity) > i:
+        return "velocity_cmd", float(velocity[i])
+    return None
+
+
 #: The plain commands (no stamp): the simplest hook, e.g. ``ros2 topic pub``.
 TORQUE_CMD = "/drillstring/turntable/torque_cmd"  # std_msgs/msg/Float64 [N·m]
 VELOCITY_CMD = "/drillstring/turntable/velocity_cmd"  # std_msgs/msg/Float64 [rad/s]

@@ -569,6 +569,7 @@ def build_node():
             """Publish on a stream; a full keep-all history (a subscriber far behind) is waited out, never lost."""
             from rclpy._rclpy_pybind11 import RCLError
 
+            t0 = time.monotonic()
             while True:
                 try:
                     pub.publish(m)
@@ -580,6 +581,9 @@ def build_node():
                         f"{pub.topic_name}: a subscriber is far behind (keep-all history full: {exc}); "
                         f"waiting for it", throttle_duration_sec=5.0)
                     time.sleep(0.01)
+            blocked = time.monotonic() - t0
+            if blocked > 1e-3:  # a keep-all history full: the loop waited for a subscriber's acknowledgements
+                self.loop_stats.ack_wait(blocked)
             if not copy:
                 self.published[pub.topic_name] += 1
 
@@ -829,9 +833,16 @@ def build_node():
                 now = monotonic()
                 if not self.initial_published and not (self.paused and self.pending_steps == 0):
                     # the first state goes out once the expected subscribers (recorder, bridge) are matched
-                    subscribers_since = now if subscribers_since is None else subscribers_since
+                    if subscribers_since is None:
+                        subscribers_since = now
+                        if not self._subscribers_ready():
+                            self.get_logger().info(f"waiting for {self.wait_for_subscribers} subscriber(s) on every "
+                                                   f"stream before the first state (wait_for_subscribers)")
                     if not self._subscribers_ready():
                         if now - subscribers_since < SUBSCRIBER_WAIT_S:
+                            if now >= next_diag:
+                                self.publish_diagnostics()
+                                next_diag = now + 1.0
                             spin(timeout_sec=0.02)
                             continue
                         self.get_logger().warning(

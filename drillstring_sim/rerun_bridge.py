@@ -242,6 +242,10 @@ def _node_class():
                 cb = self._make_scalar_cb(quantity)
                 self.subs.append((self.create_subscription(msg_type, topic, cb, qos, event_callbacks=events(topic)),
                                   cb))
+            # stamped commands: plotted as torque_cmd / velocity_cmd, like the plain ones
+            self.subs.append((self.create_subscription(JointState, interfaces.JOINT_COMMAND, self._on_joint_command,
+                                                       qos, event_callbacks=events(interfaces.JOINT_COMMAND)),
+                              self._on_joint_command))
             self._warned_js = False
             self.policy = FlushPolicy(rows, flush)
             # wakes the executor so a row's wait is checked on time when nothing arrives
@@ -326,6 +330,12 @@ def _node_class():
                 self.get_logger().warning(
                     f"{interfaces.JOINT_STATES}: message without joints {interfaces.JOINT_NAMES} "
                     f"(name={list(msg.name)}) ignored; further ones are counted silently")
+
+        def _on_joint_command(self, msg, info):
+            self.received += 1
+            command = interfaces.joint_command_value(msg.name, msg.effort, msg.velocity)
+            if command is not None:
+                self.assembler.scalar(command[0], info["source_timestamp"], command[1])
 
         def _make_scalar_cb(self, quantity):
             scalar = self.assembler.scalar
