@@ -247,6 +247,40 @@ def test_controllers_warn_of_silence_only_once_the_plant_ran(tmp_path):
             plant.wait()
             for name in ("pid", "ztorque"):
                 wait_for(lambda: "integrator frozen" in procs.log(name), 10.0, what=f"{name}: integrator frozen")
+            # two controllers on one command topic: the plant named both
+            assert (f"2 publishers on {ifc.JOINT_COMMAND} (/drillstring/pid, /drillstring/ztorque)"
+                    in procs.log("plant")), procs.log("plant")
+    finally:
+        listener.close()
+
+
+def test_finished_run_ends_quietly_a_real_silence_still_warns(tmp_path):
+    """The plant announces the end of its run (pause_at_s) on /diagnostics: the controller stays quiet after
+    it however long it waits; a plant killed mid-run still makes it warn."""
+    env = node_env()
+    listener = Listener(env)
+    try:
+        with Processes(env, tmp_path) as procs:
+            plant = procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "pause_at_s:=2.0"))
+            procs.start("pid", pid_argv("state_timeout_s:=0.3"))
+            wait_for(lambda: listener.diagnostics and listener.diagnostics[-1]["finished"] == "true", 30.0,
+                     what="the run finished")
+            n0 = len(listener.diagnostics)
+            wait_for(lambda: len(listener.diagnostics) >= n0 + 2, 10.0, what="2 s after the end")
+            assert "integrator frozen" not in procs.log("pid"), procs.log("pid")
+            assert "[WARN]" not in procs.log("pid"), procs.log("pid")
+            plant.send_signal(signal.SIGINT)  # the finished plant goes away, as at the end of drillstring run
+            assert plant.wait(timeout=30) == 0
+            n0 = len(procs.log("pid"))
+            deadline = time.monotonic() + 1.0
+            wait_for(lambda: time.monotonic() > deadline, 3.0, what="1 s without the plant")
+            assert "[WARN]" not in procs.log("pid")[n0:], procs.log("pid")
+            plant2 = procs.start("plant2", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0"))
+            wait_for(lambda: listener.last_t() >= 1.0 and listener.states[-1][0] < 1.9, 30.0,
+                     what="a second plant running from t=0")
+            os.kill(plant2.pid, signal.SIGKILL)
+            plant2.wait()
+            wait_for(lambda: "integrator frozen" in procs.log("pid"), 10.0, what="pid: integrator frozen")
     finally:
         listener.close()
 
