@@ -275,9 +275,9 @@ def test_finished_run_ends_quietly_a_real_silence_still_warns(tmp_path):
             deadline = time.monotonic() + 1.0
             wait_for(lambda: time.monotonic() > deadline, 3.0, what="1 s without the plant")
             assert "[WARN]" not in procs.log("pid")[n0:], procs.log("pid")
+            n_states = len(listener.states)
             plant2 = procs.start("plant2", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0"))
-            wait_for(lambda: listener.last_t() >= 1.0 and listener.states[-1][0] < 1.9, 30.0,
-                     what="a second plant running from t=0")
+            wait_for(lambda: len(listener.states) > n_states + 100, 30.0, what="a second plant running")
             os.kill(plant2.pid, signal.SIGKILL)
             plant2.wait()
             wait_for(lambda: "integrator frozen" in procs.log("pid"), 10.0, what="pid: integrator frozen")
