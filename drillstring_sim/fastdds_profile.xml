@@ -7,6 +7,11 @@
   matched until its lease expires. Meanwhile a new subscriber of that writer (a controller started
   in place of the killed one) receives nothing: measured with Fast DDS from the Jazzy wheels, a
   blackout of about 6 s with the default lease, about 3 s with this one.
+
+  And a 50 ms writer heartbeat (default 3 s): a reliable reader acknowledges, and asks for a lost
+  sample, when the writer's heartbeat comes. With the default, waiting until every subscriber
+  acknowledged what a node published (at shutdown, so that a recorder gets the end of a run) took
+  3.0 s per wait; with this one 0.05 s (measured with the Jazzy wheels, 100 samples per wait).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="drillstring_participant" is_default_profile="true">
@@ -19,4 +24,9 @@
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="drillstring_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
