@@ -422,6 +422,10 @@ def build_node():
                 self.get_logger().warning(f"rejected non-finite {kind} command {value!r} "
                                           f"({self.rejected} so far); the last valid command holds",
                                           throttle_duration_sec=1.0)
+                if active and self.settings.clock_mode == "lockstep":
+                    # it still answers its state, with the last valid command (or the open-loop value)
+                    held = self.cmd[kind]
+                    self.lock.command(self.settings.open_loop_command if held is None else held, now, stamp)
                 return
             if kind == "torque" and abs(value) > self.settings.max_torque_nm:
                 self.clamped += 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import subprocess
+import time
 
 import pytest
 
@@ -109,7 +110,8 @@ def test_closed_loop_and_run_time_parameters(tmp_path):
 
 @pytest.mark.ros
 def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
-    """Paused past state_timeout_s, the node freezes, then resumes: the run equals the offline loop."""
+    """Paused past state_timeout_s (the plant announces the pause), the node waits quietly, then resumes: the
+    run equals the offline loop."""
     import numpy as np
     from std_srvs.srv import Trigger
 
@@ -129,7 +131,9 @@ def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
             procs.start("ctrl", [executable("ztorque_node"), "--ros-args", "-p", "setpoint_rad_s:=6.0",
                                  "-p", "state_timeout_s:=0.3"])
             spin_until(lambda: max(states) >= 3.0, 60, "the plant to pause at 3 s")
-            spin_until(lambda: "integrator frozen" in procs.log("ctrl"), 10, "the controller to freeze")
+            quiet_until = time.monotonic() + 1.0  # > state_timeout_s: a silent plant would have frozen it
+            spin_until(lambda: time.monotonic() > quiet_until, 10, "1 s of pause")
+            assert "integrator frozen" not in procs.log("ctrl"), procs.log("ctrl")
             assert resume.wait_for_service(timeout_sec=10.0)
             fut = resume.call_async(Trigger.Request())
             spin_until(fut.done, 10, "resume")
