@@ -30,8 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.validation import as_numbers, reject_unknown, require, require_below
+from drillstring_sim.validation import as_numbers, invalid, reject_unknown, require, require_below
 
 ANTI_WINDUP_MODES = ("none", "back_calculation", "conditional")
 
@@ -55,7 +54,7 @@ class PIDGains:
         require(self, ("K_p", "K_i", "K_d", "setpoint_rad_s", "tracking_time_s", "derivative_filter_s"), "finite")
         require(self, ("K_p", "K_i", "K_d", "derivative_filter_s"), ">= 0")
         if self.tracking_time_s <= 0:
-            raise ParameterError(f"parameter tracking_time_s={self.tracking_time_s!r}: must be > 0 s")
+            raise invalid("tracking_time_s", self.tracking_time_s, "must be > 0 s")
         require_below(self, "u_min_nm", "u_max_nm")
 
     @classmethod

@@ -13,13 +13,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from drillstring_sim.cli_args import ArgumentParser
 from drillstring_sim.errors import DrillstringError
 
 BAG_USAGE = "usage: drillstring bag {info,repair} BAG"
 
 
 def _bag_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="drillstring bag", description="Inspect and repair rosbag2 MCAP bags.")
+    p = ArgumentParser(prog="drillstring bag", description="Inspect and repair rosbag2 MCAP bags.")
     sub = p.add_subparsers(dest="verb", metavar="{info,repair}")
     sub.required = True
     info = sub.add_parser("info", help="duration, start, end, topics with types and counts (like `ros2 bag info`)",

@@ -29,6 +29,7 @@ from drillstring_pid.pid import PIDGains
 from drillstring_sim.errors import ConfigError, ParameterError
 from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import PlantSettings
+from drillstring_sim.validation import invalid
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
@@ -140,62 +141,105 @@ def read_sections(path: Path) -> dict[str, dict[str, Any]]:
     return sections
 
 
-def _owner(name: str) -> str:
+def _owner(name: str, option: str) -> str:
     if name in PlantParameters.names() or name in PlantSettings.names():
         return PLANT
     if name in PIDGains.names():
         return PID_SECTION
     if name in RUN_KEYS:
         return RUN
-    raise ParameterError(f"unknown parameter {name!r} in --set (use SECTION.NAME for other nodes)")
+    raise ParameterError(f"unknown parameter {name!r} in {option} (use SECTION.NAME for other nodes)")
 
 
-def parse_set(items: list[str] | None) -> dict[str, dict[str, Any]]:
-    """``["K_i=10", "plant.W_ob=9e4"]`` → ``{"pid": {"K_i": 10}, "plant": {"W_ob": 90000.0}}``."""
-    out: dict[str, dict[str, Any]] = {}
+#: (section, key) → where the value came from, as the user gave it: ``"--set J_r=-1"``
+Sources = dict[tuple[str, str], str]
+
+
+class Overrides(dict):
+    """What :func:`parse_set` returns: section → {key: value}, plus ``sources`` (:data:`Sources`)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sources: Sources = {}
+
+
+def parse_set(items: list[str] | None, option: str = "--set") -> Overrides:
+    """``["K_i=10", "plant.W_ob=9e4"]`` → ``{"pid": {"K_i": 10}, "plant": {"W_ob": 90000.0}}``.
+
+    ``option`` is the command-line option the items came from, named in errors
+    and in ``sources`` (``"--set K_i=10"``).
+    """
+    out = Overrides()
     for item in items or []:
         name, sep, raw = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise ParameterError(f"--set {item!r}: expected NAME=VALUE")
+            raise ParameterError(f"{option} {item!r}: expected NAME=VALUE")
         try:
             value = _load_yaml(raw) if raw.strip() else None
         except yaml.YAMLError:
             value = raw
         if value is None:
-            raise ParameterError(f"--set {item!r}: missing value")
+            raise ParameterError(f"{option} {item!r}: missing value")
         section, dot, key = name.rpartition(".")
         if not dot:
-            section, key = _owner(name), name
+            section, key = _owner(name, option), name
         out.setdefault(section, {})[key] = value
+        out.sources[(section, key)] = f"{option} {name}={raw.strip()}"
     return out
 
 
-def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None = None) -> Case:
+def override_sources(overrides: dict[str, dict[str, Any]] | None) -> Sources:
+    """Where each override came from: the ``--set`` item of :func:`parse_set`, else "override NAME=VALUE"."""
+    sources = {(section, key): f"override {section}.{key}={value!r}"
+               for section, values in (overrides or {}).items() for key, value in values.items()}
+    sources.update(getattr(overrides, "sources", {}))
+    return sources
+
+
+def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None = None,
+               sources: Sources | None = None) -> Case:
+    """The validated :class:`Case` of ``sections`` (read from ``path``).
+
+    A bad value is reported with where it came from: its entry in ``sources``
+    (a ``--set`` or ``--grid`` item) if it has one, else the file ``path``.
+    """
+    sources = sources or {}
+    where = f"{path}: " if path else ""
+
+    def blame(exc: ParameterError, section: str) -> ParameterError:
+        for i, parameter in enumerate(exc.names):
+            given = sources.get((section, parameter))
+            if given:  # the value at fault (i = 0) or one it conflicts with came from the command line
+                return ParameterError(f"{given}: {exc.problem if i == 0 else exc}")
+        return ParameterError(f"{where}{exc}")
+
     plant_values = {k: v for k, v in sections.get(PLANT, {}).items() if k not in ROS_KEYS}
     model_names, setting_names = set(PlantParameters.names()), set(PlantSettings.names())
     unknown = sorted(set(plant_values) - model_names - setting_names)
     if unknown:
         raise ParameterError(f"unknown plant parameter {unknown[0]!r}")
-    where = f"{path}: " if path else ""
     try:
         plant = PlantParameters.from_mapping({k: v for k, v in plant_values.items() if k in model_names})
         settings = PlantSettings.from_mapping({k: v for k, v in plant_values.items() if k in setting_names})
+    except ParameterError as exc:
+        raise blame(exc, PLANT) from None
+    try:
         pid = PIDGains.from_mapping({k: v for k, v in sections.get(PID_SECTION, {}).items()
                                      if k not in ROS_KEYS})
     except ParameterError as exc:
-        raise ParameterError(f"{where}{exc}") from None
+        raise blame(exc, PID_SECTION) from None
     run = sections.get(RUN, {})
     unknown = sorted(set(run) - set(RUN_KEYS))
     if unknown:
         raise ParameterError(f"{where}unknown run setting {unknown[0]!r} (known: {', '.join(RUN_KEYS)})")
     controller = run.get("controller", "none")
     if controller not in CONTROLLERS:
-        raise ParameterError(f"{where}controller={controller!r}: expected one of {', '.join(CONTROLLERS)}")
+        raise blame(invalid("controller", controller, f"expected one of {', '.join(CONTROLLERS)}"), RUN)
     duration = run.get("duration_s", 100.0)
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (
             math.isfinite(duration) and duration > 0):
-        raise ParameterError(f"{where}duration_s={duration!r}: must be a number > 0 s")
+        raise blame(invalid("duration_s", duration, "must be a number > 0 s"), RUN)
     return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=controller,
                 duration_s=float(duration), description=str(run.get("description", "")),
                 sections=sections)
@@ -207,4 +251,4 @@ def load_case(case: str | os.PathLike, overrides: dict[str, dict[str, Any]] | No
     sections = read_sections(path)
     for section, values in (overrides or {}).items():
         sections.setdefault(section, {}).update(values)
-    return build_case(path.stem, sections, path)
+    return build_case(path.stem, sections, path, override_sources(overrides))

@@ -6,22 +6,26 @@ import argparse
 import math
 
 from drillstring_sim.cases import case_names, load_case, parse_set
+from drillstring_sim.cli_args import ArgumentParser, number, output_file
 from drillstring_sim.errors import ParameterError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="drillstring simulate",
         description="Simulate one case offline (plain numpy core, no ROS) and print its stick-slip metrics.",
         epilog="Cases: " + ", ".join(case_names()) + ". Example: drillstring simulate fig12 --set K_i=30 "
                "--csv fig12.csv --plot fig12.png",
     )
     ap.add_argument("case", metavar="CASE|FILE.yaml", help="case name from config/ or a ROS parameter file")
-    ap.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the case's duration_s)")
+    ap.add_argument("--duration", type=number("seconds"), metavar="S",
+                    help="simulated seconds (default: the case's duration_s)")
     ap.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                     help="override a parameter, e.g. K_i=30, mu_sb=0.7, drive_mode=velocity, pid.K_p=10")
-    ap.add_argument("--csv", metavar="OUT.csv", help="write t,theta_r,omega_r,theta_b,omega_b,alpha_b,T_m,T_eb,T_fb,stuck")
-    ap.add_argument("--plot", metavar="OUT.png", help="write a PNG of velocities, torques and the phase plane")
+    ap.add_argument("--csv", type=output_file, metavar="OUT.csv",
+                    help="write t,theta_r,omega_r,theta_b,omega_b,alpha_b,T_m,T_eb,T_fb,stuck")
+    ap.add_argument("--plot", type=output_file, metavar="OUT.png",
+                    help="write a PNG of velocities, torques and the phase plane")
     return ap
 
 

@@ -6,7 +6,19 @@ class DrillstringError(Exception):
 
 
 class ParameterError(DrillstringError, ValueError):
-    """A model, controller or run parameter has a bad name, type or value."""
+    """A model, controller or run parameter has a bad name, type or value.
+
+    Raised by :func:`drillstring_sim.validation.invalid` it also says which
+    parameters are at fault (``names``, the one whose value is shown first)
+    and what is wrong (``problem``, the message without "parameter NAME=VALUE:
+    "), so a caller can name where the value came from (``--set J_r=-1:
+    must be > 0 ...``) instead of the parameter.
+    """
+
+    def __init__(self, message: str, *, names: tuple[str, ...] = (), problem: str | None = None):
+        super().__init__(message)
+        self.names = names
+        self.problem = problem
 
 
 class ConfigError(DrillstringError):

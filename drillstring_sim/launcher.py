@@ -50,7 +50,9 @@ class RunError(DrillstringError):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    from drillstring_sim.cli_args import ArgumentParser, number
+
+    ap = ArgumentParser(
         prog="drillstring run",
         description="Run one case as ROS 2 processes: plant_node and (with --controller pid) pid_node, "
                     "optionally recorder and rerun_bridge. Shows progress and prints the stick-slip metrics "
@@ -63,7 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--clock", choices=CLOCKS, default=None,
                     help="lockstep: deterministic, as fast as the loop allows; realtime: paced by the wall "
                          "clock (default: the case's clock_mode if it sets one, else lockstep)")
-    ap.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the case's duration_s)")
+    ap.add_argument("--duration", type=number("seconds"), metavar="S",
+                    help="simulated seconds (default: the case's duration_s)")
     ap.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                     help="override a parameter, e.g. K_i=30, rate_hz=1000, W_ob=90000, pid.K_p=10; also the "
                          "node parameters of plant_node/pid_node --help, e.g. realtime_priority=50 (plant), "

@@ -32,8 +32,23 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from drillstring_sim.errors import ParameterError
-from drillstring_sim.validation import as_number, reject_unknown, require
+from drillstring_sim.validation import as_number, invalid, reject_unknown, require
 
+DESCRIPTIONS = {
+    "J_r": "turntable moment of inertia",
+    "J_b": "BHA moment of inertia",
+    "k": "torsional stiffness of the string",
+    "c": "torsional damping of the string",
+    "c_r": "drilling-fluid damping at the turntable",
+    "c_b": "drilling-fluid damping at the BHA",
+    "W_ob": "weight on bit",
+    "R_b": "bit radius",
+    "mu_sb": "static friction coefficient",
+    "mu_cb": "Coulomb friction coefficient",
+    "D_v": "zero-velocity band",
+    "gamma": "Stribeck decay constant",
+    "v_f": "Stribeck reference velocity",
+}
 UNITS = {
     "J_r": "kg·m²",
     "J_b": "kg·m²",
@@ -49,6 +64,8 @@ UNITS = {
     "gamma": "1",
     "v_f": "rad/s",
 }
+#: what each parameter is, for messages: "Stribeck decay constant [1]"
+LABELS = {name: f"{DESCRIPTIONS[name]} [{unit}]" for name, unit in UNITS.items()}
 
 
 @dataclass(frozen=True)
@@ -80,14 +97,12 @@ class PlantParameters:
 
     def __post_init__(self) -> None:
         for name in self.names():
-            object.__setattr__(self, name, as_number(name, getattr(self, name), UNITS[name], nan=True))
-            require(self, (name,), "finite")
-        require(self, ("J_r", "J_b", "k", "R_b", "D_v", "v_f"), "> 0", UNITS)
-        require(self, ("c", "c_r", "c_b", "W_ob", "mu_sb", "mu_cb", "gamma"), ">= 0", UNITS)
+            object.__setattr__(self, name, as_number(name, getattr(self, name), LABELS[name], nan=True))
+            require(self, (name,), "finite", LABELS)
+        require(self, ("J_r", "J_b", "k", "R_b", "D_v", "v_f"), "> 0", LABELS)
+        require(self, ("c", "c_r", "c_b", "W_ob", "mu_sb", "mu_cb", "gamma"), ">= 0", LABELS)
         if self.mu_cb > self.mu_sb:
-            raise ParameterError(
-                f"parameter mu_cb={self.mu_cb!r}: must not exceed mu_sb={self.mu_sb!r}"
-            )
+            raise invalid("mu_cb", self.mu_cb, f"must not exceed mu_sb={self.mu_sb!r}", "mu_sb")
 
     # -- construction -----------------------------------------------------
     @classmethod

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.validation import as_numbers, reject_unknown, require
+from drillstring_sim.validation import as_numbers, invalid, reject_unknown, require
 
 CHOICES = {
     "drive_mode": ("torque", "velocity"),
@@ -37,11 +36,10 @@ class PlantSettings:
         as_numbers(self, CHOICES, finite=True)
         require(self, ("rate_hz", "max_step_s", "real_time_factor", "command_timeout_s", "max_torque_nm"), "> 0")
         if self.rate_hz > 1000.0:
-            raise ParameterError(f"parameter rate_hz={self.rate_hz!r}: must be at most 1000 Hz")
+            raise invalid("rate_hz", self.rate_hz, "must be at most 1000 Hz")
         if abs(self.torque_nm) > self.max_torque_nm:
-            raise ParameterError(
-                f"parameter torque_nm={self.torque_nm!r}: exceeds max_torque_nm={self.max_torque_nm!r}"
-            )
+            raise invalid("torque_nm", self.torque_nm, f"exceeds max_torque_nm={self.max_torque_nm!r}",
+                          "max_torque_nm")
 
     @property
     def period_s(self) -> float:

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from drillstring_sim import interfaces
+from drillstring_sim.cli_args import ArgumentParser
 from drillstring_sim.errors import ConfigError, ParameterError
 
 STAMPLESS_TOPICS = {
@@ -29,7 +30,7 @@ STAMPLESS_TOPICS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="drillstring to-rerun",
         description="Convert a drillstring bag (rosbag2 MCAP directory or .mcap file) to a Rerun .rrd "
                     "with the project's entities, sim_time timeline and default blueprint.",

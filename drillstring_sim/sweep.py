@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 
 from drillstring_sim.cases import build_case, case_names, parse_set, read_sections, resolve_path
+from drillstring_sim.cli_args import ArgumentParser, number, output_dir
 from drillstring_sim.errors import ConfigError, DrillstringError, ParameterError
 
 CHUNK_RUNS = 2500
@@ -122,7 +123,7 @@ def parse_axis(text: str, controller: str) -> Axis:
     elif controller not in ("none", "pid") and name in CONTROLLERS[controller][1].names():
         section, key = CONTROLLERS[controller][2], name
     else:
-        ((section, body),) = parse_set([f"{name}=0"]).items()
+        ((section, body),) = parse_set([f"{name}=0"], option="--grid").items()
         key = next(iter(body))
     return Axis(name, section, key, values)
 
@@ -142,16 +143,19 @@ def build_points(case_name: str, axes: list[Axis], sets: list[str], controller: 
 
     path = resolve_path(case_name)
     base = read_sections(path)
-    for section, values in parse_set(sets).items():
+    overrides = parse_set(sets)
+    for section, values in overrides.items():
         base.setdefault(section, {}).update(values)
     points = []
     for index, combo in enumerate(itertools.product(*(a.values for a in axes))):
         sections = copy.deepcopy(base)
+        sources = dict(overrides.sources)
         for axis, value in zip(axes, combo):
             sections.setdefault(axis.section, {})[axis.key] = value
+            sources[(axis.section, axis.key)] = f"--grid {axis.name}={_fmt(value)}"
         point = Point(index, combo)
         try:
-            point.case = build_case(path.stem, sections, path)
+            point.case = build_case(path.stem, sections, path, sources)
             if controller != "none":
                 point.gains = case_gains(point.case, controller)
         except DrillstringError as exc:
@@ -403,7 +407,7 @@ def plot_maps(path: Path, axes: list[Axis], points: list[Point], title: str) -> 
 # -- command line ------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     presets = "\n".join(f"  {k:<14} {v['description']}" for k, v in PRESETS.items())
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="drillstring sweep",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Parameter study on the numerical core (no ROS): one run per grid point, "
@@ -426,13 +430,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="fixed override for every run, e.g. velocity_rad_s=8")
     ap.add_argument("--controller", metavar="NAME",
                     help="none, pid, softspeed, ztorque or stiff-pi (default: the case's controller)")
-    ap.add_argument("--duration", type=float, metavar="S", help="simulated seconds per run (default: the case's)")
-    ap.add_argument("--out", default="sweep", metavar="DIR", help="output directory (default: ./sweep)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+    ap.add_argument("--duration", type=number("seconds"), metavar="S",
+                    help="simulated seconds per run (default: the case's)")
+    ap.add_argument("--out", type=output_dir, default="sweep", metavar="DIR",
+                    help="output directory (default: ./sweep)")
+    ap.add_argument("--workers", type=number(integer=True), default=os.cpu_count() or 1, metavar="N",
                     help="local worker processes (default: all cores, %(default)s)")
     ap.add_argument("--cluster", metavar="ADDRESS",
                     help="run the chunks on a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786")
-    ap.add_argument("--chunk-runs", type=int, default=CHUNK_RUNS, metavar="N",
+    ap.add_argument("--chunk-runs", type=number(integer=True), default=CHUNK_RUNS, metavar="N",
                     help="runs per vectorised batch (default %(default)s)")
     bar = ap.add_mutually_exclusive_group()
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,

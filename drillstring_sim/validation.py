@@ -7,7 +7,7 @@
 these, so one bad value reads the same in all of them::
 
     parameter K_p=-1.0: must be >= 0
-    parameter J_r=0.0: must be > 0 (kg·m²)
+    parameter J_r=0.0: must be > 0 (turntable moment of inertia [kg·m²])
     unknown PID parameter 'Kp' (known: K_p, K_i, ...)
 
 Plain Python (part of the numerical core, no ROS import).  Every check raises
@@ -30,11 +30,20 @@ _BROKEN = {
 }
 
 
+def invalid(name: str, value: Any, problem: str, *others: str) -> ParameterError:
+    """The error "parameter NAME=VALUE: PROBLEM" about parameter ``name``.
+
+    ``others``: further parameters the problem involves ("must be below u_max_nm=...").
+    """
+    return ParameterError(f"parameter {name}={value!r}: {problem}", names=(name, *others), problem=problem)
+
+
 def as_number(name: str, value: Any, units: str | None = None, *, finite: bool = False,
               nan: bool = False) -> float:
     """``value`` as a float; a bool, a non-number or NaN is "expected a number".
 
-    ``units`` are named in that message ("expected a number in kg·m²").
+    ``units`` (what the value is, e.g. "Stribeck decay constant [1]") are named
+    in that message in parentheses.
     ``finite``: ±inf is rejected too and the message is "expected a finite
     number".  ``nan``: NaN passes, for a caller that reports it with
     :func:`require` (``"finite"``) instead.
@@ -47,8 +56,7 @@ def as_number(name: str, value: Any, units: str | None = None, *, finite: bool =
         bad = math.isnan(value) and not nan
     if bad:
         expected = "a finite number" if finite else "a number"
-        raise ParameterError(f"parameter {name}={value!r}: expected {expected}"
-                             + (f" in {units}" if units else ""))
+        raise invalid(name, value, f"expected {expected}" + (f" ({units})" if units else ""))
     return float(value)
 
 
@@ -71,28 +79,27 @@ def as_numbers(obj: Any, choices: Mapping[str, Sequence[str]] | None = None, *,
 def require(obj: Any, names: Iterable[str], rule: str, units: Mapping[str, str] | None = None) -> None:
     """Each attribute ``names`` of ``obj`` must be ``"finite"``, ``">= 0"`` or ``"> 0"``.
 
-    The message is "must be <rule>", followed by the field's unit in
-    parentheses when ``units`` (name → unit) is given.
+    The message is "must be <rule>", followed by what the field is in
+    parentheses when ``units`` (name → unit, or description and unit) is given.
     """
     broken = _BROKEN[rule]
     for name in names:
         value = getattr(obj, name)
         if broken(value):
-            raise ParameterError(f"parameter {name}={value!r}: must be {rule}"
-                                 + (f" ({units[name]})" if units else ""))
+            raise invalid(name, value, f"must be {rule}" + (f" ({units[name]})" if units else ""))
 
 
 def require_below(obj: Any, low: str, high: str) -> None:
     """Attribute ``low`` of ``obj`` must be strictly below attribute ``high``."""
     lo, hi = getattr(obj, low), getattr(obj, high)
     if not lo < hi:
-        raise ParameterError(f"parameter {low}={lo!r}: must be below {high}={hi!r}")
+        raise invalid(low, lo, f"must be below {high}={hi!r}", high)
 
 
 def choice(name: str, value: Any, options: Sequence[str]) -> Any:
     """``value``, which must be one of ``options`` ("expected one of a, b")."""
     if value not in options:
-        raise ParameterError(f"parameter {name}={value!r}: expected one of {', '.join(options)}")
+        raise invalid(name, value, f"expected one of {', '.join(options)}")
     return value
 
 

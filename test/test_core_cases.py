@@ -151,5 +151,5 @@ def test_overrides_apply_on_top_of_the_file_and_are_validated():
     assert case.pid.K_i == 10.0 and case.plant.W_ob == 90000.0
     with pytest.raises(ParameterError, match="mu_cb=0.9"):
         load_case("fig12", parse_set(["mu_cb=0.9"]))
-    with pytest.raises(ParameterError, match="K_p='fast'"):
+    with pytest.raises(ParameterError, match="--set K_p=fast: expected a number"):
         load_case("fig12", parse_set(["K_p=fast"]))

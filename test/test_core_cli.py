@@ -81,7 +81,7 @@ def test_help_lists_options_and_cases():
 @pytest.mark.parametrize("args, fragments", [
     (["simulate", "fig99"], ["unknown case 'fig99'"]),
     (["simulate", "missing/file.yaml"], ["missing/file.yaml", "not found"]),
-    (["simulate", "fig12", "--set", "K_i=abc"], ["K_i='abc'"]),
+    (["simulate", "fig12", "--set", "K_i=abc"], ["--set K_i=abc: expected a number"]),
     (["simulate", "fig12", "--set", "K_i"], ["expected NAME=VALUE"]),
     (["simulate", "fig12", "--set", "Ki=3"], ["unknown parameter 'Ki'"]),
     (["simulate", "fig12", "--set", "mu_cb=0.95"], ["mu_cb=0.95", "mu_sb=0.8"]),

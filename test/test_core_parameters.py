@@ -18,7 +18,7 @@ def test_defaults_are_table_1_plus_the_documented_choices():
     p = PlantParameters()
     for name, value in TABLE_1.items():
         assert getattr(p, name) == value, name
-    # the values the paper omits (NOTES.md): c_b from the Fig. 4 steady state
+    # the values the paper omits (docs/model.md §5): c_b from the Fig. 4 steady state
     assert p.c_b == pytest.approx(10000.0 / 27.5 - 325.0, abs=0.01)
     assert p.gamma > 0 and p.v_f > 0
     assert set(PlantParameters.names()) == set(UNITS)

@@ -59,7 +59,7 @@ def test_run_fig12_lockstep_summary_matches_offline():
 @pytest.mark.parametrize("args, needle", [
     (["run", "nosuchcase"], "unknown case 'nosuchcase'"),
     (["run", "fig12", "--duration", "-3"], "--duration -3.0"),
-    (["run", "fig12", "--set", "mu_sb=abc"], "mu_sb='abc'"),
+    (["run", "fig12", "--set", "mu_sb=abc"], "--set mu_sb=abc: expected a number"),
     (["run", "fig12", "--set", "bogus=1"], "'bogus'"),
     (["run", "fig12", "--set", "plant.expect_controller=maybe"], "expect_controller='maybe'"),
     (["run", "fig12", "--record", "/"], "already exists"),

@@ -28,5 +28,5 @@ def test_controller_section_overrides_reach_the_controller():
 
 
 def test_unknown_controller_is_named():
-    with pytest.raises(ParameterError, match="controller='bang-bang'"):
+    with pytest.raises(ParameterError, match="--set controller=bang-bang: expected one of"):
         cases.load_case("fig12", cases.parse_set(["controller=bang-bang"]))

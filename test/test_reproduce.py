@@ -16,11 +16,11 @@ from drillstring_sim.offline import simulate_case
 from rosutil import REPO
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-#: The claims issue 2 requires to hold with the defaults.
+#: The required claims: the paper results the model must reproduce with its defaults.
 REQUIRED = {"table3-1", "table3-2", "table3-3", "table3-4", "table3-5", "eq7-omega-b", "fig2-period",
             "fig4-turntable", "fig4-follow", "fig5-no-restick", "table2-equal", "table2-smaller",
             "fig12-stuck", "fig12-tracking", "fig13-friction", "fig10-ki10", "fig10-ki30-60"}
-#: Figures issue 2 asks to report as measured.
+#: Figures whose numbers are only reported as measured.
 REPORTED = {"Fig. 3", "Fig. 10", "Fig. 11", "Fig. 15", "Fig. 16"}
 
 
