@@ -4,6 +4,7 @@
     drillstring play BAG [--rate R] [--loop] [--topics T ...] [--start-offset S] [--clock [HZ]]
     drillstring bag info BAG                                like `ros2 bag info`
     drillstring bag repair BAG                              salvage a truncated/unfinished bag
+    drillstring bag verify BAG --against STATS.json ...     every published message in the bag?
 
 ``main(argv)`` receives the command name first (``record``, ``play`` or ``bag``).
 """
@@ -16,12 +17,12 @@ import sys
 from drillstring_sim.cli_args import ArgumentParser
 from drillstring_sim.errors import DrillstringError
 
-BAG_USAGE = "usage: drillstring bag {info,repair} BAG"
+BAG_USAGE = "usage: drillstring bag {info,repair,verify} BAG"
 
 
 def _bag_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="drillstring bag", description="Inspect and repair rosbag2 MCAP bags.")
-    sub = p.add_subparsers(dest="verb", metavar="{info,repair}")
+    sub = p.add_subparsers(dest="verb", metavar="{info,repair,verify}")
     sub.required = True
     info = sub.add_parser("info", help="duration, start, end, topics with types and counts (like `ros2 bag info`)",
                           description="Print a bag's duration, start and end, message count and its topics "
@@ -35,6 +36,13 @@ def _bag_parser() -> argparse.ArgumentParser:
     rep.add_argument("bag", help="bag directory (or a single .mcap file)")
     rep.add_argument("--compression", choices=("none", "zstd"), default="none",
                      help="chunk compression of rewritten files (default: none)")
+    ver = sub.add_parser("verify", help="compare a bag with what the nodes published, topic by topic",
+                         description="Compare, per topic, the messages the plant and controller nodes published "
+                                     "(their stats_file, written when they stop) with the messages in the bag. "
+                                     "Prints a table when anything differs; exit 1 then, 0 when complete.")
+    ver.add_argument("bag", help="bag directory (or a single .mcap file)")
+    ver.add_argument("--against", metavar="STATS.json", nargs="+", required=True,
+                     help="statistics files of the publishing nodes (plant_node/pid_node -p stats_file:=FILE)")
     return p
 
 
@@ -45,6 +53,12 @@ def bag_main(argv: list[str]) -> int:
     if args.verb == "info":
         print(bag.info_text(args.bag))
         return 0
+    if args.verb == "verify":
+        from drillstring_sim.bag_verify import verify
+
+        complete, report = verify(args.bag, args.against)
+        print(report)
+        return 0 if complete else 1
     report = bag.repair(args.bag, compression=args.compression)
     print(report.text())
     return 0

@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--record", metavar="DIR", help="record every /drillstring topic, /clock and /diagnostics "
                                                     "to a rosbag2 MCAP bag directory (must not exist)")
     ap.add_argument("--rerun", metavar="FILE.rrd", help="write a Rerun recording of the run")
+    ap.add_argument("--allow-incomplete", action="store_true",
+                    help="with --record: exit 0 even when the bag does not hold every message the plant and "
+                         "the controller published (the per-topic table is printed either way)")
     ap.add_argument("-v", "--verbose", action="store_true", help="show every log line of the nodes "
                                                                  "(default: warnings and errors)")
     return ap
@@ -328,9 +331,9 @@ def expected_subscriptions(children: list[str]) -> dict[str, tuple[str, ...]]:
         need[name] = (ifc.JOINT_STATES,)
     if "recorder" in children:
         need["recorder"] = (ifc.JOINT_STATES, ifc.STUCK, ifc.CLOCK, *ifc.QUANTITY_TOPICS.values(),
-                            *((ifc.TORQUE_CMD,) if with_pid else ()))
+                            *((ifc.JOINT_COMMAND,) if with_pid else ()))
     if "rerun_bridge" in children:
-        need["rerun_bridge"] = (ifc.JOINT_STATES, *((ifc.TORQUE_CMD,) if with_pid else ()))
+        need["rerun_bridge"] = (ifc.JOINT_STATES, *((ifc.JOINT_COMMAND,) if with_pid else ()))
     return need
 
 
@@ -379,8 +382,22 @@ def plan(args) -> dict:
     plant_exe = find_executable("plant_node")
     if plant_exe is None:
         raise RunError("plant_node executable not found (run `make setup`)")
+    import atexit
+    import tempfile
+
+    stats_dir = Path(tempfile.mkdtemp(prefix="drillstring-run-"))
+    atexit.register(shutil.rmtree, stats_dir, True)
+    stats_files = []  # what plant and controller published, per topic: checked against the bag at the end
+
+    def stats_file(node: str) -> str:
+        stats_files.append(str(stats_dir / f"{node}.json"))
+        return stats_files[-1]
+
     plant_params = {**overrides.get("plant", {}), **node_only, "clock_mode": clock, "start_paused": True,
-                    "pause_at_s": duration}
+                    "pause_at_s": duration, "stats_file": stats_file("plant")}
+    if args.record or args.rerun:
+        # the first state waits until the recorder (and the bridge) matched every stream
+        plant_params.setdefault("wait_for_subscribers", 1)
     plant_params.setdefault("expect_controller", controller != "none")
     if clock == "lockstep" and (args.record or args.rerun) and "command_timeout_s" not in overrides.get("plant", {}):
         # a recorder or bridge that falls behind holds the keep-all joint_states back for a moment on a
@@ -398,30 +415,41 @@ def plan(args) -> dict:
         pid_exe = find_executable("pid_node")
         if pid_exe is None:
             raise RunError("pid_node executable not found (run `make setup`)")
-        pid_params = {**overrides.get("pid", {}), **pid_node_only}
+        pid_params = {**overrides.get("pid", {}), **pid_node_only, "stats_file": stats_file("pid")}
         if "command_timeout_s" in plant_params:  # recording in lockstep: the same patience for stalls
             pid_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
         procs.append(("pid", _node_argv(pid_exe, case.path, pid_params), False))
     elif controller != "none":
         # the other controllers of drillstring_pid: their section written as drillstring compare does
-        import atexit
-        import tempfile
-
         from drillstring_pid.compare import EXECUTABLES, write_params
         from drillstring_pid.controllers import CONTROLLERS
 
         exe = find_executable(EXECUTABLES[controller])
         if exe is None:
             raise RunError(f"{EXECUTABLES[controller]} executable not found (run `make setup`)")
-        tmp = Path(tempfile.mkdtemp(prefix="drillstring-run-"))
-        atexit.register(shutil.rmtree, tmp, True)
-        params_file = tmp / "params.yaml"
+        params_file = stats_dir / "params.yaml"
         write_params(case, params_file, duration, [controller])
-        ctrl_params = dict(pid_node_only)  # state_timeout_s, realtime_priority...: the same node parameters
+        # state_timeout_s, realtime_priority...: the same node parameters
+        ctrl_params = {**pid_node_only, "stats_file": stats_file(controller)}
         if "command_timeout_s" in plant_params:
             ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
         procs.append((CONTROLLERS[controller][2], _node_argv(exe, params_file, ctrl_params), False))
-    return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs}
+    return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs,
+            "stats_files": stats_files}
+
+
+def verify_bag(bag_dir: str, stats_files: list[str]) -> tuple[bool, str]:
+    """The bag against what plant and controller published (their stats files), topic by topic."""
+    from drillstring_sim.bag_verify import verify
+
+    present = [f for f in stats_files if os.path.exists(f)]
+    if len(present) < len(stats_files):
+        gone = ", ".join(Path(f).stem for f in stats_files if f not in present)
+        return False, f"bag not verified: {gone} wrote no statistics (killed?)"
+    try:
+        return verify(bag_dir, present)
+    except DrillstringError as exc:
+        return False, f"bag not verified: {exc}"
 
 
 def _plant_node_only() -> set[str]:
@@ -435,6 +463,14 @@ def _node_argv(exe: str, params_file: Path, params: dict) -> list[str]:
     for name, value in params.items():
         argv += ["-p", f"{name}:={_ros_value(value)}"]
     return argv
+
+
+def _waits(d: dict) -> str:
+    """The progress line's note of why the loop waited in the plant's last diagnostics window."""
+    resends, acks = int(d.get("window_resends", 0) or 0), float(d.get("window_ack_wait_s", 0) or 0)
+    parts = ([f"{resends} re-sends"] if resends else []) + ([f"{acks:.1f} s waiting for the recorder"]
+                                                             if acks >= 0.1 else [])
+    return f"   ({', '.join(parts)})" if parts else ""
 
 
 def _summary(monitor: Monitor, case, duration: float, wall: float) -> str:
@@ -457,7 +493,9 @@ def _summary(monitor: Monitor, case, duration: float, wall: float) -> str:
     d = monitor.diagnostics
     if d:
         keys = ("late_steps", "step_jitter_p99_ms", "rejected_commands", "clamped_commands", "commands_stale",
-                "command_round_trip_p50_ms", "command_round_trip_p99_ms")
+                "command_round_trip_p50_ms", "command_round_trip_p99_ms", "states_resent", "late_answers",
+                "ack_wait_s", "ignored_commands_repeat", "ignored_commands_stale", "ignored_commands_future",
+                "ignored_commands_unpaired")
         lines.append("  plant diagnostics: " + ", ".join(f"{k}={d[k]}" for k in keys if k in d))
     return "\n".join(lines)
 
@@ -537,7 +575,7 @@ def main(argv: list[str]) -> int:
                 next_progress = now + (0.5 if tty else 5.0)
                 rtf = last[0] / (now - t_wall0) if now > t_wall0 else 0.0
                 text = (f"t = {last[0]:8.2f} / {duration:g} s   omega_r = {last[2]:7.3f}   omega_b = {last[4]:7.3f} "
-                        f"rad/s   T_m = {last[5]:9.1f} N*m   x{rtf:.1f} real time")
+                        f"rad/s   T_m = {last[5]:9.1f} N*m   x{rtf:.1f} real time" + _waits(monitor.diagnostics))
                 print(("\r" + text) if tty else text, end="" if tty else "\n", file=sys.stderr, flush=True)
             time.sleep(0.05)
         if sys.stderr.isatty():
@@ -566,6 +604,11 @@ def main(argv: list[str]) -> int:
         print(_summary(monitor, case, duration, wall))
         if args.record:
             print(f"  bag: {args.record}")
+            complete, report = verify_bag(args.record, p["stats_files"])
+            print("  " + report.replace("\n", "\n  "))
+            if not complete and not args.allow_incomplete:
+                failures.append("the bag does not hold every message published (see the table; "
+                                "--allow-incomplete to accept)")
         if args.rerun:
             print(f"  rerun recording: {args.rerun}")
     finally:

@@ -82,7 +82,8 @@ def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict
     try:
         rerun_log.log_styles(rec)
         n = 0
-        for m in reader.messages([interfaces.JOINT_STATES, *scalar_topics]):
+        commands = [interfaces.JOINT_COMMAND] if interfaces.JOINT_COMMAND in reader.topics else []
+        for m in reader.messages([interfaces.JOINT_STATES, *scalar_topics, *commands]):
             published = m.publish_time_ns or m.log_time_ns
             if m.topic == interfaces.JOINT_STATES:
                 js = deserialize_message(m.data, JointState)
@@ -90,6 +91,11 @@ def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict
                 if assembler.joint_state(t, published, js.name, js.position, js.velocity, js.effort):
                     t_first = t if t_first is None else t_first
                     t_last = t
+            elif m.topic == interfaces.JOINT_COMMAND:
+                jc = deserialize_message(m.data, JointState)
+                command = interfaces.joint_command_value(jc.name, jc.effort, jc.velocity)
+                if command is not None:
+                    assembler.scalar(command[0], published, command[1])
             else:
                 quantity, msg_type = scalar_topics[m.topic]
                 assembler.scalar(quantity, published, deserialize_message(m.data, msg_type).data)

@@ -94,5 +94,5 @@ def test_record_and_rerun_outputs(tmp_path):
 
     for topic in (ifc.JOINT_STATES, ifc.STUCK, ifc.CLOCK, *ifc.QUANTITY_TOPICS.values()):
         assert counts[topic] >= 501, (topic, counts)
-    assert counts[ifc.TORQUE_CMD] >= 500
+    assert counts[ifc.JOINT_COMMAND] >= 500
     assert rrd.stat().st_size > 0

@@ -175,6 +175,7 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
     bag_dir = REPO / "bags" / "fig12"
     ref = BagReader(bag_dir)
     cmd_topic = "/drillstring/turntable/torque_cmd"
+    ifc_joint_command = "/drillstring/joint_command"
     recorded = np.array([deserialize_message(m.data, Float64).data for m in ref.messages([cmd_topic])])
     # replay the first 35 s of simulated time (stuck phase, breakaway at 30.26 s, spin-up)
     until = next(m.log_time_ns for m in ref.messages(["/drillstring/joint_states"])
@@ -184,7 +185,9 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
     duration_s = (until - ref.start_ns) / 1e9 - offset_s
     out = tmp_path / "pid_replay"
     with Processes(ros_env(), log_dir=tmp_path) as procs:
-        rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", cmd_topic])
+        # the PID answers with stamped commands (joint_command); the reference bag holds the Float64
+        # torque_cmd of the contract it was recorded with: the same values
+        rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--topics", ifc_joint_command])
         procs.start("pid", [executable("pid_node"), "--ros-args", "--params-file",
                             str(REPO / "config" / "fig12.yaml"),
                             # replayed slower than recorded: the 0.2 s start-up pause of the lockstep
@@ -212,7 +215,7 @@ def test_fig12_plant_topics_into_a_fresh_pid_reproduce_the_commands(tmp_path):
         wait_for(settled, 30, interval=0.1, what="the PID's answers recorded")
         rec.send_signal(signal.SIGINT)
         assert rec.wait(timeout=20) == 0, procs.log("recorder")
-    replayed = np.array([deserialize_message(m.data, Float64).data for m in BagReader(out).messages()])
+    replayed = np.array([deserialize_message(m.data, JointState).effort[0] for m in BagReader(out).messages()])
     # A state re-published by the lockstep hand-shake (same stamp) gets the same answer again; the
     # original PID may not have seen every such duplicate: compare runs of equal commands once.
     replayed, recorded = dedupe(replayed), dedupe(recorded)
