@@ -373,6 +373,8 @@ def plan(args) -> dict:
     duration = float(args.duration if args.duration is not None else case.duration_s)
     if args.record and os.path.exists(args.record):
         raise ConfigError(f"--record {args.record!r}: already exists (choose a new directory)")
+    if args.record and not os.path.isdir(os.path.dirname(os.path.abspath(args.record))):
+        raise ConfigError(f"--record {args.record!r}: directory {os.path.dirname(args.record) or '.'!r} does not exist")
     if args.rerun and not args.rerun.endswith(".rrd"):
         raise ParameterError(f"--rerun {args.rerun!r}: expected a FILE.rrd path")
     if args.rerun and os.path.exists(args.rerun):

@@ -63,6 +63,7 @@ def test_run_fig12_lockstep_summary_matches_offline():
     (["run", "fig12", "--set", "bogus=1"], "'bogus'"),
     (["run", "fig12", "--set", "plant.expect_controller=maybe"], "expect_controller='maybe'"),
     (["run", "fig12", "--record", "/"], "already exists"),
+    (["run", "fig12", "--record", "/nonexistent/dir/bag"], "directory '/nonexistent/dir' does not exist"),
     (["run", "fig12", "--rerun", "out.txt"], "FILE.rrd"),
 ])
 def test_bad_input_is_one_line_exit_2(args, needle):
