@@ -187,6 +187,17 @@ class Child:
         return code
 
 
+def stop_children(children: list[Child]) -> dict[str, int]:
+    """Stop ``children`` in parallel (each SIGINT, SIGTERM, SIGKILL as needed); name -> exit code."""
+    codes: dict[str, int] = {}
+    threads = [threading.Thread(target=lambda c=c: codes.__setitem__(c.name, c.stop())) for c in children]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return codes
+
+
 def _echo(text: str) -> None:
     """A line on stderr that never fails: after a terminal hang-up (EIO) the children are still drained
     (a reader thread that died would leave a child blocked on a full pipe) and stopped in order."""
@@ -589,14 +600,13 @@ def main(argv: list[str]) -> int:
         raise
     finally:
         wall = time.monotonic() - t_wall0
-        # plant and controller first (no new data), then the writers finish their files
+        # plant and controller first (no new data), then the writers finish their files; each group at once
         first = ("plant", *controller_nodes())
-        order = [c for c in children if c.name in first] + [c for c in children if c.name not in first]
-        for c in order:
-            died_before = c.poll() is not None and not c.expected_exit
-            code = c.stop()
-            if not died_before and c.name in ("recorder", "rerun_bridge") and code != 0:
-                failures.append(f"{c.name} exited with status {code} when stopped")
+        for group in ([c for c in children if c.name in first], [c for c in children if c.name not in first]):
+            died_before = {c.name: c.poll() is not None and not c.expected_exit for c in group}
+            codes = stop_children(group)
+            failures += [f"{c.name} exited with status {codes[c.name]} when stopped" for c in group
+                         if not died_before[c.name] and c.name in ("recorder", "rerun_bridge") and codes[c.name] != 0]
         for s, handler in old_signals.items():
             signal.signal(s, handler)
         if not monitor_ok:
