@@ -16,17 +16,19 @@ every publisher is).
 SIGINT and SIGTERM finish the bag (summary, index, metadata.yaml).  The file
 is flushed every ``--flush-interval`` s, so after a SIGKILL everything older
 than that is kept and ``drillstring bag repair DIR`` finishes the bag.
+
+The node class is :class:`drillstring_sim.recorder_ros.Recorder`, imported once the arguments are
+parsed (``--help`` stays instant: this module does not import rclpy).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import threading
 import time
 
 from drillstring_sim import interfaces
-from drillstring_sim.bag import COMPRESSIONS, BagError, BagWriter, Qos
+from drillstring_sim.bag import COMPRESSIONS, BagError, BagWriter
 from drillstring_sim.errors import DrillstringError
 from drillstring_sim.node_args import parse_tool_args
 
@@ -96,28 +98,6 @@ def _check_args(args) -> None:
             raise DrillstringError(f"--topics {t!r}: topic names must be absolute (start with '/')")
 
 
-def qos_from_rclpy(profile) -> Qos:
-    def ns(d) -> int:
-        return int(d.nanoseconds)
-
-    return Qos(history=profile.history.name.lower(), depth=int(profile.depth),
-               reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
-               deadline_ns=ns(profile.deadline), lifespan_ns=ns(profile.lifespan),
-               liveliness=profile.liveliness.name.lower(),
-               liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
-               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
-
-
-def _hash_text(h) -> str:
-    try:
-        value = bytes(h.value)
-        if h.version == 1 and len(value) == 32 and any(value):
-            return "RIHS01_" + value.hex()
-    except Exception:  # noqa: BLE001 - absent or unknown form: fall back to the installed .json
-        pass
-    return ""
-
-
 def get_message(type_name: str):
     """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not in the PyPI wheels)."""
     import importlib
@@ -130,110 +110,19 @@ def get_message(type_name: str):
 STAMPED_STATE_TYPES = ("sensor_msgs/msg/JointState",)
 
 
-def make_node(writer: BagWriter, args, stop: threading.Event | None = None):
-    """The recorder node (rclpy must be initialised)."""
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    class Recorder(Node):
-        def __init__(self):
-            super().__init__("recorder", namespace=interfaces.NAMESPACE)
-            self.writer = writer
-            self.explicit = set(args.topics or [])
-            self.record_all = args.all
-            self.subs = {}
-            self.failed: set[str] = set()
-            self.count = 0
-            self.copies_dropped: dict[str, int] = {}
-            self.error: Exception | None = None
-            # wall-clock timers: with --use-sim-time a paused or stopped /clock must not stop discovery
-            # or the periodic flush that makes a killed recording recoverable
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(args.discovery_period, self.discover, clock=steady)
-            self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.flush, clock=steady)
-            self.discover()
-
-        def fail(self, exc: Exception) -> None:
-            """A write failed (disk full, I/O error): stop, keep what is written, report it."""
-            if self.error is None:
-                self.error = exc
-                if stop is not None:
-                    stop.set()
-
-        def flush(self) -> None:
-            try:
-                self.writer.maybe_flush()
-            except (OSError, BagError) as exc:
-                self.fail(exc)
-
-        def wanted(self, topic: str) -> bool:
-            if self.explicit:
-                return topic in self.explicit
-            return self.record_all or default_selection(topic)
-
-        def discover(self) -> None:
-            for topic, types in self.get_topic_names_and_types():
-                if topic in self.subs or topic in self.failed or not self.wanted(topic):
-                    continue
-                pubs = self.get_publishers_info_by_topic(topic)
-                if not pubs:
-                    continue  # as rosbag2: subscribe once a publisher offers its QoS
-                type_name = types[0]
-                if len(types) > 1:
-                    self.get_logger().warning(f"topic {topic} has several types {types}: recording {type_name}")
-                try:
-                    msg_type = get_message(type_name)
-                except (AttributeError, ImportError, ValueError) as exc:
-                    self.get_logger().error(f"cannot record {topic}: type {type_name} not installed ({exc})")
-                    self.failed.add(topic)
-                    continue
-                offered = [qos_from_rclpy(p.qos_profile) for p in pubs]
-                hashes = {_hash_text(p.topic_type_hash) for p in pubs} - {""}
-                try:
-                    self.writer.add_topic(topic, type_name, offered,
-                                          type_hash_=hashes.pop() if len(hashes) == 1 else None)
-                except BagError as exc:
-                    self.get_logger().error(f"cannot record {topic}: {exc}")
-                    self.failed.add(topic)
-                    continue
-                reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
-                latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
-                qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=DEPTH,
-                                 reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-                self.subs[topic] = self.create_subscription(
-                    msg_type, topic, self._callback(topic, type_name in STAMPED_STATE_TYPES), qos, raw=True)
-                self.get_logger().info(f"Subscribed to topic '{topic}' ({type_name}, "
-                                       f"{'reliable' if reliable else 'best_effort'})")
-
-        def _callback(self, topic: str, drop_copies: bool = False):
-            write = self.writer.write
-            clock = self.get_clock()
-            last = [None]
-
-            def on_message(data):
-                if drop_copies:
-                    if data == last[0]:
-                        # the same stamped state again (a lockstep plant re-sent it): one state, one message
-                        self.copies_dropped[topic] = self.copies_dropped.get(topic, 0) + 1
-                        return
-                    last[0] = data
-                try:
-                    write(topic, data, clock.now().nanoseconds)
-                except (OSError, BagError) as exc:
-                    self.fail(exc)
-                    return
-                self.count += 1
-
-            return on_message
-
-    return Recorder()
+def _answer_help(argv: list[str], prog: str = "recorder") -> None:
+    """``-h``/``--help`` before ``--ros-args``: argparse prints the help and exits, without importing rclpy
+    (which :func:`~drillstring_sim.node_args.parse_tool_args` imports to take the ROS arguments out)."""
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in own or "--help" in own:
+        build_parser(prog).parse_args(own)
 
 
 def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
     from drillstring_sim.node_runtime import init_ros, make_executor, set_priority, shutdown, stop_on_signals
 
+    argv = sys.argv[1:] if argv is None else list(argv)
+    _answer_help(argv, prog)
     argv, args = parse_tool_args(build_parser(prog).parse_args, prog, argv)
     try:
         _check_args(args)
@@ -257,7 +146,9 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
         return 2
     node = None
     try:
-        node = make_node(writer, args, stop)
+        from drillstring_sim.recorder_ros import Recorder
+
+        node = Recorder(writer, args, stop)
         log = node.get_logger()
         log.info(f"Recording to '{writer.dir}'" + (" (all topics)" if args.all else
                  f" (topics {', '.join(args.topics)})" if args.topics else
@@ -265,17 +156,7 @@ def main(argv: list[str] | None = None, prog: str = "recorder") -> int:
         executor = make_executor(kind=args.executor)
         executor.add_node(node)
         set_priority(args.realtime_priority, log)
-        t_end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
-        while not stop.is_set() and time.monotonic() < t_end:
-            executor.spin_once(timeout_sec=0.05)
-        # take what is still queued (a recorder behind a fast publisher has a backlog): spin until
-        # nothing arrived for 0.3 s, at most 10 s, then finish the file
-        hard = time.monotonic() + 10.0
-        quiet_since, seen = time.monotonic(), node.count
-        while time.monotonic() - quiet_since < 0.3 and time.monotonic() < hard:
-            executor.spin_once(timeout_sec=0.02)
-            if node.count != seen:
-                quiet_since, seen = time.monotonic(), node.count
+        node.run(executor, stop, args.duration)  # then the backlog: what is still queued
         if node.error is not None:
             print(f"{prog}: error: writing {writer.dir} failed: {node.error}; what was written before is "
                   f"kept (run 'drillstring bag repair {writer.dir}' if it cannot be finished)", file=sys.stderr)

@@ -16,6 +16,9 @@ once ``flush_rows`` rows are buffered, or once the oldest has waited
 ``flush_period_s`` (wall clock), so the file grows with the samples, not
 with wall time.  SIGINT/SIGTERM flush and close the recording; the
 ``.rrd`` is written as it goes, so a killed bridge leaves a readable prefix.
+
+The node class is :class:`drillstring_sim.rerun_bridge_ros.RerunBridge`, imported once the arguments
+are parsed (``--help`` stays instant: this module imports neither rclpy nor rerun).
 """
 
 from __future__ import annotations
@@ -85,6 +88,20 @@ class FlushPolicy:
     def sent(self, rows_left: int = 0) -> None:
         self._left = rows_left
         self._since = self.clock() if rows_left > 0 else None
+
+
+def validate_parameters(rows, flush, depth) -> tuple[int, float, int]:
+    """The node's ROS parameters ``flush_rows``, ``flush_period_s``, ``queue_depth`` checked (any type
+    may arrive); ParameterError names the bad one.  Returns them with the period as a float."""
+    if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
+        raise ParameterError(f"parameter flush_rows={rows!r}: must be an integer >= 1")
+    if isinstance(flush, bool) or not isinstance(flush, (int, float)) or not (
+            math.isfinite(flush) and 0 < flush <= MAX_FLUSH_PERIOD_S):
+        raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in "
+                             f"(0, {MAX_FLUSH_PERIOD_S:g}] s")
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise ParameterError(f"parameter queue_depth={depth!r}: must be an integer >= 1")
+    return rows, float(flush), depth
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -188,200 +205,15 @@ def open_sinks(args, recording_id: str | None = None):
     return rec
 
 
-def _node_class():
-    from rcl_interfaces.msg import ParameterDescriptor
-    from rclpy.clock import Clock, ClockType
-    from rclpy.event_handler import SubscriptionEventCallbacks
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Bool, Float64
-
-    from drillstring_sim.rerun_log import Assembler
-
-    class RerunBridge(Node):
-        """Subscribes to the contract's topics and forwards batches to a RecordingStream."""
-
-        def __init__(self, viewer: bool = False, **kwargs):
-            """``viewer``: a viewer watches live (--serve/--connect/--spawn): the shorter default wait."""
-            super().__init__("rerun_bridge", namespace=interfaces.NAMESPACE, **kwargs)
-            self.rec = None
-            self.received = 0
-            self.trailing = "pair"
-
-            def param(name, default, text):  # any type accepted here, validated below (one clear line)
-                return self.declare_parameter(
-                    name, default, ParameterDescriptor(description=text, dynamic_typing=True)).value
-
-            rows = param("flush_rows", FLUSH_ROWS, "send buffered rows once a series holds this many [rows]")
-            flush = param("flush_period_s", default_flush_period(viewer),
-                          "... or once the oldest buffered row waited this long [s, wall clock]")
-            depth = param("queue_depth", 2000, "subscription history per topic [messages]")
-            if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
-                raise ParameterError(f"parameter flush_rows={rows!r}: must be an integer >= 1")
-            if isinstance(flush, bool) or not isinstance(flush, (int, float)) or not (
-                    math.isfinite(flush) and 0 < flush <= MAX_FLUSH_PERIOD_S):
-                raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in "
-                                     f"(0, {MAX_FLUSH_PERIOD_S:g}] s")
-            if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
-                raise ParameterError(f"parameter queue_depth={depth!r}: must be an integer >= 1")
-            flush = float(flush)
-            # BEST_AVAILABLE: reliable if every publisher is, else best effort (never incompatible).
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                             reliability=ReliabilityPolicy.BEST_AVAILABLE,
-                             durability=DurabilityPolicy.VOLATILE)
-            self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
-            def events(topic):  # every subscription logs its matches (our side of the match is complete)
-                return SubscriptionEventCallbacks(matched=lambda status: self._on_matched(topic, status))
-
-            self.subs = [(self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos,
-                                                   event_callbacks=events(interfaces.JOINT_STATES)),
-                          self._on_joint_state)]
-            for quantity, (topic, kind) in STAMPLESS_TOPICS.items():
-                msg_type = Bool if kind == "bool" else Float64
-                cb = self._make_scalar_cb(quantity)
-                self.subs.append((self.create_subscription(msg_type, topic, cb, qos, event_callbacks=events(topic)),
-                                  cb))
-            # stamped commands: plotted as torque_cmd / velocity_cmd, like the plain ones
-            self.subs.append((self.create_subscription(JointState, interfaces.JOINT_COMMAND, self._on_joint_command,
-                                                       qos, event_callbacks=events(interfaces.JOINT_COMMAND)),
-                              self._on_joint_command))
-            self._warned_js = False
-            self.policy = FlushPolicy(rows, flush)
-            # wakes the executor so a row's wait is checked on time when nothing arrives
-            self.timer = self.create_timer(min(flush, 0.1), self.maybe_flush,
-                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-
-        def attach(self, rec):
-            self.rec = rec
-            self.get_logger().info(
-                f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
-                f"on timeline 'sim_time' (sent at {self.policy.max_rows} rows or after "
-                f"{self.policy.max_wait_s:g} s)")
-
-        def make_executor(self):
-            # rclpy's experimental EventsExecutor would be cheaper but cannot pass the message info
-            # (source timestamps) the stampless topics are paired by.
-            from rclpy.executors import SingleThreadedExecutor
-
-            executor = SingleThreadedExecutor()
-            executor.add_node(self)
-            return executor
-
-        def take_backlog(self, limit: int = 20_000) -> int:
-            """Take every message already queued, without one executor wait per message.
-
-            The executor wakes us for the first message; at 1 kHz and more the per-message
-            wait-set rebuild of rclpy's executors would dominate, so the rest is taken
-            directly (the way ``rclpy.wait_for_message`` takes its message).
-            """
-            n = 0
-            for sub, callback in self.subs:
-                with sub.handle:
-                    while n < limit:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                        if taken is None:
-                            break
-                        callback(*taken)
-                        n += 1
-            return n
-
-        def spin_once(self, executor, timeout_sec: float) -> None:
-            executor.spin_once(timeout_sec=timeout_sec)
-            self.take_backlog()
-            self.maybe_flush()
-
-        def drain(self, executor, quiet_s: float = 0.2, max_s: float = 3.0):
-            """After a stop request: take what was published before it (the backlog DDS holds).
-
-            Stops once a joint_states published after the request arrived (caught up), when
-            nothing came for ``quiet_s`` (publishers gone), or after ``max_s``.
-            """
-            import time
-
-            stop_ns = time.time_ns()  # source timestamps are system-clock times
-            deadline = time.monotonic() + max_s
-            last, quiet_since = self.received, time.monotonic()
-            self.trailing = "drop"  # unless the stream turns out to have ended
-            while time.monotonic() < deadline:
-                if time.monotonic() - quiet_since >= quiet_s:
-                    self.trailing = "pair"  # nothing more is coming: the newest state is the last
-                    break
-                newest = self.assembler.newest_published_ns
-                if newest is not None and newest >= stop_ns:
-                    break  # caught up with the stop request
-                self.spin_once(executor, timeout_sec=0.02)
-                if self.received != last:
-                    last, quiet_since = self.received, time.monotonic()
-
-        def _on_matched(self, topic, status):
-            if status.current_count_change > 0:
-                self.get_logger().info(f"{topic}: matched {status.current_count} publisher(s)")
-            elif status.current_count_change < 0:
-                self.get_logger().info(f"{topic}: publisher gone ({status.current_count} left)")
-
-        def _on_joint_state(self, msg, info):
-            self.received += 1
-            stamp = msg.header.stamp
-            ok = self.assembler.joint_state(stamp.sec * 1_000_000_000 + stamp.nanosec, info["source_timestamp"],
-                                            msg.name, msg.position, msg.velocity, msg.effort)
-            if not ok and not self._warned_js:
-                self._warned_js = True
-                self.get_logger().warning(
-                    f"{interfaces.JOINT_STATES}: message without joints {interfaces.JOINT_NAMES} "
-                    f"(name={list(msg.name)}) ignored; further ones are counted silently")
-
-        def _on_joint_command(self, msg, info):
-            self.received += 1
-            command = interfaces.joint_command_value(msg.name, msg.effort, msg.velocity)
-            if command is not None:
-                self.assembler.scalar(command[0], info["source_timestamp"], command[1])
-
-        def _make_scalar_cb(self, quantity):
-            scalar = self.assembler.scalar
-
-            def callback(msg, info):
-                self.received += 1
-                scalar(quantity, info["source_timestamp"], msg.data)
-
-            return callback
-
-        def maybe_flush(self):
-            if self.rec is not None and self.policy.due(self.assembler.pending_rows()):
-                self.flush()
-
-        def flush(self, final: bool = False):
-            if self.rec is not None:
-                self.assembler.flush(self.rec, final=final, trailing=self.trailing)
-                self.policy.sent(self.assembler.pending_rows())
-
-        def close(self):
-            """Flush every buffered row and close the recording (idempotent)."""
-            if self.rec is None:
-                return
-            a = self.assembler
-            try:
-                self.flush(final=True)
-                self.rec.flush()
-            except RuntimeError as exc:  # a sink failed (e.g. the viewer went away)
-                self.get_logger().error(f"Rerun sink: {exc}")
-            self.rec.disconnect()
-            self.rec = None
-            self.get_logger().info(
-                f"closed recording: {a.rows['omega_b']} joint_states rows, "
-                + ", ".join(f"{q} {a.rows[q]}" for q in STAMPLESS_TOPICS)
-                + (f"; {a.unpaired} stampless samples before the first joint_states dropped" if a.unpaired else "")
-                + (f"; {a.bad_joint_states} joint_states without the plant's joints ignored"
-                   if a.bad_joint_states else ""))
-
-    return RerunBridge
-
-
 def main(argv: list[str] | None = None) -> int:
     from drillstring_sim.errors import DrillstringError
     from drillstring_sim.node_args import parse_tool_args
     from drillstring_sim.node_runtime import init_ros, shutdown, stop_on_signals
 
+    argv = sys.argv[1:] if argv is None else list(argv)
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in own or "--help" in own:  # argparse prints the help and exits, before rclpy is imported
+        build_parser().parse_args(own)  # (parse_tool_args imports it to take the ROS arguments out)
     try:
         argv, args = parse_tool_args(parse_args, "rerun_bridge", argv)
     except DrillstringError as exc:
@@ -394,8 +226,10 @@ def main(argv: list[str] | None = None) -> int:
     stop, previous = stop_on_signals()
     node = None
     try:
+        from drillstring_sim.rerun_bridge_ros import RerunBridge
+
         # validates the ROS parameters before any file is touched
-        node = _node_class()(viewer=bool(args.serve or args.connect or args.spawn))
+        node = RerunBridge(viewer=bool(args.serve or args.connect or args.spawn))
         node.attach(open_sinks(args))
         if args.serve:
             print(f"rerun_bridge: serving gRPC on {args.bind}:{args.port}; connect a viewer with: "
