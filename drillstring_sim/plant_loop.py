@@ -23,9 +23,13 @@ Commands (``docs/interfaces.md``):
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 
 NS = 1_000_000_000
+JITTER_BIN_S = 10e-6
+JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
 
 IGNORED_KINDS = ("repeat", "stale", "future", "unpaired")
 
@@ -236,3 +240,25 @@ class LoopStatistics:
                        f"({w['resends'] / w['steps']:.1%}) in the last window: answers are late, "
                        f"the loop waited {w['answer_wait_s']:.2f} s for answers")
         return w, warning
+
+
+class DurationHistogram:
+    """Fixed-bin histogram of durations (cheap enough for every step)."""
+
+    def __init__(self) -> None:
+        self.counts = [0] * (JITTER_BINS + 1)
+        self.n = 0
+        self.max = 0.0
+
+    def add(self, value: float) -> None:
+        i = int(value / JITTER_BIN_S) if value > 0.0 else 0
+        self.counts[i if i < JITTER_BINS else JITTER_BINS] += 1
+        self.n += 1
+        if value > self.max:
+            self.max = value
+
+    def quantile(self, q: float) -> float:
+        if not self.n:
+            return 0.0
+        i = bisect.bisect_left(list(itertools.accumulate(self.counts)), q * self.n)
+        return min((i + 1) * JITTER_BIN_S, self.max) if i < JITTER_BINS else self.max
