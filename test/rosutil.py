@@ -83,6 +83,22 @@ def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
     return env
 
 
+def process_table() -> dict[int, tuple[int, str]]:
+    """pid -> (parent pid, executable name) of every process, from /proc (a script run by python: its name)."""
+    table = {}
+    for task in Path("/proc").iterdir():
+        if not task.name.isdigit():
+            continue
+        try:
+            stat = (task / "stat").read_text()
+            cmd = (task / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        name = Path((cmd[1] if len(cmd) > 1 and cmd[1] else cmd[0]).decode(errors="replace")).name
+        table[int(task.name)] = (int(stat.rsplit(")", 1)[1].split()[1]), name)
+    return table
+
+
 def executable(name: str) -> str:
     """Path of an installed executable of this package (``make setup`` puts them beside python)."""
     path = BIN / name

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import re
 import subprocess
-from pathlib import Path
 
 import pytest
 
 from drillstring_sim.cases import load_case
 from drillstring_sim.offline import case_metrics, simulate_case
-from rosutil import executable, ros_env
+from rosutil import executable, process_table, ros_env
 
 
 
@@ -32,18 +31,7 @@ def metric(stdout: str, name: str) -> str:
 
 def children_of(pid: int) -> dict[str, int]:
     """name of the executable -> pid, for the direct children of ``pid``."""
-    out = {}
-    for task in Path("/proc").iterdir():
-        if not task.name.isdigit():
-            continue
-        try:
-            stat = (task / "stat").read_text()
-            cmd = (task / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and len(cmd) > 1:
-            out[Path(cmd[1].decode()).name] = int(task.name)
-    return out
+    return {name: child for child, (ppid, name) in process_table().items() if ppid == pid}
 
 
 def test_run_fig12_lockstep_summary_matches_offline():

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from rosutil import Processes, executable, wait_for
+from rosutil import Processes, executable, process_table, wait_for
 from test_launcher import children_of, run_env
 
 
@@ -102,17 +102,9 @@ GONE_TIMEOUT_S = 10.0  # parent dead -> every child gone (measured: well under t
 
 def descendants(pid: int) -> dict[int, str]:
     """pid -> executable name of every process below ``pid`` (children, their children, ...)."""
-    parent_of, names = {}, {}
-    for task in Path("/proc").iterdir():
-        if not task.name.isdigit():
-            continue
-        try:
-            stat = (task / "stat").read_text()
-            cmd = (task / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        parent_of[int(task.name)] = int(stat.rsplit(")", 1)[1].split()[1])
-        names[int(task.name)] = Path((cmd[1] if len(cmd) > 1 and cmd[1] else cmd[0]).decode()).name
+    table = process_table()
+    parent_of = {child: ppid for child, (ppid, _) in table.items()}
+    names = {child: name for child, (_, name) in table.items()}
     found, todo = {}, [pid]
     while todo:
         p = todo.pop()
