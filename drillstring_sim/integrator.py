@@ -26,6 +26,10 @@ set; :func:`advance` uses a cached one, and tight loops (the offline
 the unpacked state.  The hot phase of torque-driven runs, slip, has its RK4
 step written out in one function (:func:`_slip_rk4_torque`, the same
 arithmetic as :func:`_rk4` on its accelerations, without the four calls).
+
+The friction law, its coefficients, the event functions and the decisions
+taken at an event (stick or reverse, direction of a breakaway) come from
+:mod:`drillstring_sim.friction`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import math
 from dataclasses import dataclass
 
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.friction import at_rest, breakaway_direction, friction_law, phase_event_functions, sticks
 from drillstring_sim.model import DRIVE_MODES, driving_torque, make_phase_accelerations
 from drillstring_sim.parameters import PlantParameters
 
@@ -68,11 +73,11 @@ def classify(t: float, x, p: PlantParameters, drive_mode: str, u: float = 0.0) -
     if drive_mode == "velocity":
         wr = float(u)
     T_eb = driving_torque(tr, wr, tb, wb, p)
-    if abs(wb) < p.D_v:
-        wb = 0.0
-        if abs(T_eb) < p.T_sb:
+    law = friction_law(p)
+    if at_rest(wb, law):
+        if sticks(T_eb, law):
             return IntegratorState(t, (tr, wr, tb, 0.0), True, 1.0)
-        return IntegratorState(t, (tr, wr, tb, 0.0), False, 1.0 if T_eb >= 0 else -1.0)
+        return IntegratorState(t, (tr, wr, tb, 0.0), False, breakaway_direction(T_eb))
     return IntegratorState(t, (tr, wr, tb, wb), False, 1.0 if wb > 0 else -1.0)
 
 
@@ -102,17 +107,16 @@ def _slip_rk4_torque(p: PlantParameters, direction: float):
     """``rk4(x, h, u)``: :func:`_rk4` of the torque-driven slip phase in ``direction``, fused.
 
     The accelerations of :func:`~drillstring_sim.model.make_phase_accelerations`
-    (eq. 1 with the Stribeck friction of eq. 3) are written out at each of
-    the four stages, in the same operation order, so the result is
-    bit-identical to ``_rk4(make_phase_accelerations(p, "torque", False,
-    direction), x, h, u)`` (a test checks it) at about two thirds of the cost.
+    (eq. 1 with the Stribeck friction of eq. 3, ``s_cb + s_db·exp(rate·ω_b)``
+    with the constants of :meth:`~drillstring_sim.friction.FrictionLaw.slip`)
+    are written out at each of the four stages, in the same operation
+    order, so the result is bit-identical to ``_rk4(make_phase_accelerations(p,
+    "torque", False, direction), x, h, u)`` (a test checks it) at about two
+    thirds of the cost.
     """
     c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
     inv_Jr, inv_Jb = 1.0 / p.J_r, 1.0 / p.J_b
-    RW = p.R_b * p.W_ob
-    s_cb = direction * RW * p.mu_cb
-    s_db = direction * RW * (p.mu_sb - p.mu_cb)
-    neg_decay = -(direction * p.gamma / p.v_f)
+    s_cb, s_db, rate = friction_law(p).slip(direction)  # slip friction s_cb + s_db·exp(rate·ω_b)
     exp = math.exp
 
     def rk4(x, h, u):
@@ -121,22 +125,22 @@ def _slip_rk4_torque(p: PlantParameters, direction: float):
         # stage 1 at x; t_s is the string torque c·(ω_r − ω_b) + k·(θ_r − θ_b)
         t_s = c * (x1 - x3) + k * (x0 - x2)
         a1 = (u - t_s - c_r * x1) * inv_Jr
-        a3 = (t_s - c_b * x3 - s_cb - s_db * exp(neg_decay * x3)) * inv_Jb
+        a3 = (t_s - c_b * x3 - s_cb - s_db * exp(rate * x3)) * inv_Jb
         b0, b2 = x1 + hh * a1, x3 + hh * a3
         # stage 2 at (x0 + hh·x1, b0, x2 + hh·x3, b2)
         t_s = c * (b0 - b2) + k * ((x0 + hh * x1) - (x2 + hh * x3))
         b1 = (u - t_s - c_r * b0) * inv_Jr
-        b3 = (t_s - c_b * b2 - s_cb - s_db * exp(neg_decay * b2)) * inv_Jb
+        b3 = (t_s - c_b * b2 - s_cb - s_db * exp(rate * b2)) * inv_Jb
         c0, c2 = x1 + hh * b1, x3 + hh * b3
         # stage 3 at (x0 + hh·b0, c0, x2 + hh·b2, c2)
         t_s = c * (c0 - c2) + k * ((x0 + hh * b0) - (x2 + hh * b2))
         c1 = (u - t_s - c_r * c0) * inv_Jr
-        c3 = (t_s - c_b * c2 - s_cb - s_db * exp(neg_decay * c2)) * inv_Jb
+        c3 = (t_s - c_b * c2 - s_cb - s_db * exp(rate * c2)) * inv_Jb
         d0, d2 = x1 + h * c1, x3 + h * c3
         # stage 4 at (x0 + h·c0, d0, x2 + h·c2, d2)
         t_s = c * (d0 - d2) + k * ((x0 + h * c0) - (x2 + h * c2))
         d1 = (u - t_s - c_r * d0) * inv_Jr
-        d3 = (t_s - c_b * d2 - s_cb - s_db * exp(neg_decay * d2)) * inv_Jb
+        d3 = (t_s - c_b * d2 - s_cb - s_db * exp(rate * d2)) * inv_Jb
         h6 = h / 6.0
         return (x0 + h6 * (x1 + 2.0 * (b0 + c0) + d0),
                 x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
@@ -194,18 +198,10 @@ class Stepper:
             raise ParameterError(f"max_step={max_step!r}: must be a finite number > 0 s")
         self.p, self.drive_mode, self.max_step = p, drive_mode, float(max_step)
         self.velocity_drive = drive_mode == "velocity"
-        T_sb, c, k = p.T_sb, p.c, p.k
-        self._T_sb = T_sb
+        self._law = friction_law(p)
         self._sub = (None, 1, 0.0)  # (dt, number, length) of the last dt's sub-steps: one attribute, thread-safe
-
-        def g_stick(y):  # > 0 while stuck: |T_eb| below the static limit (ω_b = 0)
-            return T_sb - abs(c * y[1] + k * (y[0] - y[2]))
-
-        def g_forward(y):  # > 0 while slipping forwards
-            return y[3]
-
-        def g_backward(y):  # > 0 while slipping backwards
-            return -y[3]
+        # > 0 while stuck (|T_eb| < T_sb), slipping forwards, slipping backwards
+        g_stick, g_forward, g_backward = phase_event_functions(self._law, p.c, p.k)
 
         def rk4_of(stuck, direction):  # rk4(x, h, u) of one phase
             if drive_mode == "torque" and not stuck:
@@ -274,12 +270,12 @@ class Stepper:
             if stuck:
                 # breakaway: slip in the direction of the driving torque
                 T_eb = driving_torque(tr, wr, tb, 0.0, self.p)
-                stuck, direction = False, (1.0 if T_eb >= 0.0 else -1.0)
+                stuck, direction = False, breakaway_direction(T_eb)
                 events.append((t_ev, SLIP))
             else:
                 x = (tr, wr, tb, 0.0)
                 T_eb = driving_torque(tr, wr, tb, 0.0, self.p)
-                if abs(T_eb) < self._T_sb:
+                if sticks(T_eb, self._law):
                     stuck = True
                     events.append((t_ev, STICK))
                 else:

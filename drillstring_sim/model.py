@@ -5,7 +5,8 @@ is driven either by a motor torque ``T_m`` [N·m] (``drive_mode="torque"``) or
 by a prescribed velocity ``ω_r`` [rad/s] (``drive_mode="velocity"``, the
 paper's §3.2 study); in the latter case ``T_m`` is the torque that holds the
 velocity.  The bit is in one of two phases: *stick* (``ω_b = 0``, friction
-balances the driving torque) or *slip* in a direction ``±1``.
+balances the driving torque) or *slip* in a direction ``±1``.  The bit
+friction (eq. 3) and its coefficients come from :mod:`drillstring_sim.friction`.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drillstring_sim.friction import friction_law, slip_friction
 from drillstring_sim.parameters import PlantParameters
 
 DRIVE_MODES = ("torque", "velocity")
@@ -40,10 +42,11 @@ def make_phase_accelerations(p: PlantParameters, drive_mode: str, stuck: bool, d
     (ignored in velocity mode, where ω_r is held constant).  In the stick
     phase the bit does not move (``ω_b = 0``, friction balances ``T_eb``);
     in the slip phase in ``direction`` (±1) the friction is the Stribeck
-    curve of eq. 3.  Within a phase the function is smooth, so a Runge-Kutta
-    step across it is accurate; phase changes are events located by the
-    integrator.  The input is an argument (not captured) so one function
-    per phase serves every control period.
+    curve of eq. 3, ``s_c + s_d·exp(r·ω_b)`` with the coefficients of
+    :meth:`~drillstring_sim.friction.FrictionLaw.slip`.  Within a phase the
+    function is smooth, so a Runge-Kutta step across it is accurate; phase
+    changes are events located by the integrator.  The input is an argument
+    (not captured) so one function per phase serves every control period.
     """
     c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
     inv_Jr, inv_Jb = 1.0 / p.J_r, 1.0 / p.J_b
@@ -56,20 +59,18 @@ def make_phase_accelerations(p: PlantParameters, drive_mode: str, stuck: bool, d
             def accelerations(tr, wr, tb, wb, u):
                 return 0.0, 0.0
         return accelerations
-    RW = p.R_b * p.W_ob
-    s_cb = direction * RW * p.mu_cb
-    s_db = direction * RW * (p.mu_sb - p.mu_cb)
-    decay = direction * p.gamma / p.v_f
+    # slip friction s_cb + s_db·exp(rate·ω_b) (friction.slip_friction, inlined with its constants)
+    s_cb, s_db, rate = friction_law(p).slip(direction)
     exp = math.exp
     if torque:
         def accelerations(tr, wr, tb, wb, u):
             t_s = c * (wr - wb) + k * (tr - tb)
             return ((u - t_s - c_r * wr) * inv_Jr,
-                    (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb)
+                    (t_s - c_b * wb - s_cb - s_db * exp(rate * wb)) * inv_Jb)
     else:
         def accelerations(tr, wr, tb, wb, u):
             t_s = c * (wr - wb) + k * (tr - tb)
-            return 0.0, (t_s - c_b * wb - s_cb - s_db * exp(-decay * wb)) * inv_Jb
+            return 0.0, (t_s - c_b * wb - s_cb - s_db * exp(rate * wb)) * inv_Jb
     return accelerations
 
 
@@ -125,8 +126,8 @@ def make_outputs(p: PlantParameters, drive_mode: str):
     """
     c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
     inv_Jb = 1.0 / p.J_b
-    RW = p.R_b * p.W_ob
-    mu_cb, d_mu, decay = p.mu_cb, p.mu_sb - p.mu_cb, p.gamma / p.v_f
+    law = friction_law(p)
+    forward, backward = law.slip(1.0), law.slip(-1.0)  # friction.slip_friction's constants
     torque = drive_mode == "torque"
     exp = math.exp
     new = tuple.__new__  # PlantOutputs(...) without the keyword-argument wrapper (hot loop)
@@ -138,7 +139,8 @@ def make_outputs(p: PlantParameters, drive_mode: str):
         if stuck:
             T_fb, alpha_b = T_eb, 0.0
         else:
-            T_fb = direction * RW * (mu_cb + d_mu * exp(-decay * direction * wb))
+            s_c, s_d, rate = forward if direction > 0.0 else backward
+            T_fb = s_c + s_d * exp(rate * wb)  # friction.slip_friction
             alpha_b = (T_eb - T_fb) * inv_Jb
         T_m = u if torque else t_s + c_r * wr
         return new(PlantOutputs, (t, tr, wr, tb, wb, alpha_b, T_m, T_eb, T_fb, stuck))
@@ -156,15 +158,13 @@ def output_columns(p: PlantParameters, drive_mode: str, x, stuck, direction, u) 
     """
     c, k, c_r, c_b = p.c, p.k, p.c_r, p.c_b
     inv_Jb = 1.0 / p.J_b
-    RW = p.R_b * p.W_ob
-    mu_cb, d_mu, decay = p.mu_cb, p.mu_sb - p.mu_cb, p.gamma / p.v_f
     tr, wr, tb, wb = np.asarray(x, dtype=float).T
     stuck = np.asarray(stuck, dtype=bool)
     t_s = c * (wr - wb) + k * (tr - tb)
     T_eb = t_s - c_b * wb
-    slip_friction = direction * RW * (mu_cb + d_mu * np.exp(-decay * direction * wb))
-    T_fb = np.where(stuck, T_eb, slip_friction)
-    alpha_b = np.where(stuck, 0.0, (T_eb - slip_friction) * inv_Jb)
+    slipping = slip_friction(wb, np.asarray(direction, dtype=float), friction_law(p))
+    T_fb = np.where(stuck, T_eb, slipping)
+    alpha_b = np.where(stuck, 0.0, (T_eb - slipping) * inv_Jb)
     T_m = np.broadcast_to(np.asarray(u, dtype=float), T_eb.shape) if drive_mode == "torque" else t_s + c_r * wr
     return {"alpha_b": alpha_b, "T_m": np.array(T_m, dtype=float), "T_eb": T_eb, "T_fb": T_fb}
 

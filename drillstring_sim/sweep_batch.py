@@ -10,7 +10,9 @@ period redone by the scalar :func:`drillstring_sim.integrator.advance`
 itself, so events are located exactly as in a single run.  The only
 differences to :func:`drillstring_sim.simulation.simulate` are those of
 ``numpy.exp`` against ``math.exp`` (a few ulp), which stay far below the
-tolerance the tests state.
+tolerance the tests state.  The friction coefficients and event functions
+are those of :mod:`drillstring_sim.friction` over arrays
+(:func:`~drillstring_sim.friction.friction_law_columns`).
 
 :class:`StreamingMetrics` computes, sample by sample and without keeping
 the time series, the metrics of :func:`drillstring_sim.metrics.summarize`
@@ -26,6 +28,7 @@ import math
 
 import numpy as np
 
+from drillstring_sim.friction import friction_law_columns, slip_margin, stick_margin
 from drillstring_sim.integrator import IntegratorState, advance, classify
 from drillstring_sim.model import DRIVE_MODES
 
@@ -69,10 +72,7 @@ class BatchPlant:
         self.ccr = col(lambda p: p.c + p.c_r)
         self.inv_Jr, self.inv_Jb = col(lambda p: 1.0 / p.J_r), col(lambda p: 1.0 / p.J_b)
         self.J_b = col(lambda p: p.J_b)
-        self.RW_cb = col(lambda p: p.R_b * p.W_ob * p.mu_cb)
-        self.RW_db = col(lambda p: p.R_b * p.W_ob * (p.mu_sb - p.mu_cb))
-        self.g_v = col(lambda p: p.gamma / p.v_f)
-        self.T_sb = col(lambda p: p.T_sb)
+        self.law = friction_law_columns(self.params)  # the friction coefficients of every run, as arrays
         u0 = np.broadcast_to(np.asarray(u0, dtype=float), (self.n,))
         states = [classify(0.0, x0, p, drive_mode, float(u)) for p, u in zip(self.params, u0)]
         self.t = 0.0
@@ -83,10 +83,11 @@ class BatchPlant:
         self.failed = np.zeros(self.n, dtype=bool)
 
     # -- the smooth phase, over arrays ---------------------------------------
-    def _rhs(self, u, stuck, any_stuck, s_cb, s_db, ndecay, tr, wr, tb, wb):
+    def _rhs(self, u, stuck, any_stuck, s_cb, s_db, rate, tr, wr, tb, wb):
         ktb = self.k * (tr - tb)
         t_s = self.c * (wr - wb) + ktb
-        d_wb = (t_s - self.c_b * wb - s_cb - s_db * np.exp(ndecay * wb)) * self.inv_Jb
+        # slip friction s_cb + s_db·exp(rate·ω_b) (friction.slip_friction, in the fused stages' order)
+        d_wb = (t_s - self.c_b * wb - s_cb - s_db * np.exp(rate * wb)) * self.inv_Jb
         if self.torque:
             d_wr = (u - t_s - self.c_r * wr) * self.inv_Jr
             if any_stuck:
@@ -119,13 +120,14 @@ class BatchPlant:
             x_start[1] = u.copy()
         stuck, d = self.stuck, self.direction
         any_stuck = bool(stuck.any())
-        args = (u, stuck, any_stuck, d * self.RW_cb, d * self.RW_db, -(d * self.g_v))
+        args = (u, stuck, any_stuck, *self.law.slip(d))
         x = x_start
         event = np.zeros(self.n, dtype=bool)
         for h in self.hs:
             x = self._rk4(args, x, h)
-            g = np.where(stuck, self.T_sb - np.abs(self.c * x[1] + self.k * (x[0] - x[2])), d * x[3]) \
-                if any_stuck else d * x[3]
+            # event functions: breakaway of stuck runs (T_eb at rest), stick entry of slipping ones
+            g = np.where(stuck, stick_margin(self.c * x[1] + self.k * (x[0] - x[2]), self.law), slip_margin(x[3], d)) \
+                if any_stuck else slip_margin(x[3], d)
             event |= g < 0.0
         # runs with an event in this period: redo it exactly with the scalar integrator
         for i in np.flatnonzero(event & ~self.failed):
