@@ -478,6 +478,18 @@ def _node_argv(exe: str, params_file: Path, params: dict) -> list[str]:
     return argv
 
 
+def start_plant(monitor: "Monitor", attempts: int = 3, timeout_s: float = 10.0) -> None:
+    """Resume the paused plant. Under load the plant's answer can be lost (the middleware had not matched
+    this client's response reader yet: the plant logs 'failed to send response'); the call is idempotent,
+    so it is repeated, and a plant whose states already flow has started whatever its answer said."""
+    message = ""
+    for _ in range(attempts):
+        ok, message = monitor.call_trigger(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", timeout_s)
+        if ok or monitor.last is not None or monitor.diagnostics.get("paused") == "false":
+            return
+    raise RunError(f"could not start the plant: {message}")
+
+
 def _waits(d: dict) -> str:
     """The progress line's note of why the loop waited in the plant's last diagnostics window."""
     resends, acks = int(d.get("window_resends", 0) or 0), float(d.get("window_ack_wait_s", 0) or 0)
@@ -557,9 +569,7 @@ def main(argv: list[str]) -> int:
                                f"({missing[0][0]} has not subscribed {missing[0][1]})")
             time.sleep(0.05)
         time.sleep(0.3)  # let the last matches complete
-        ok, message = monitor.call_trigger(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", 10.0)
-        if not ok:
-            raise RunError(f"could not start the plant: {message}")
+        start_plant(monitor)
         t_wall0 = time.monotonic()
         tty = sys.stderr.isatty()
         next_progress = t_wall0 + 1.0
