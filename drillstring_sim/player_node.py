@@ -45,6 +45,7 @@ import threading
 import time
 
 from drillstring_sim.bag import BagReader
+from drillstring_sim.cli_args import ArgumentParser, number
 from drillstring_sim.errors import DrillstringError
 from drillstring_sim.node_args import parse_tool_args
 
@@ -52,7 +53,7 @@ DEPTH = 1000  # history of a best-effort topic (a reliable one keeps all until a
 
 
 def build_parser(prog: str = "player") -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog=prog, description="Replay a rosbag2 MCAP bag (directory or .mcap file) onto its topics "
         "with the recorded timing and QoS.",
         epilog="Pause/resume: services ~/pause, ~/resume, ~/toggle_paused, ~/is_paused, ~/play_next "
@@ -60,26 +61,26 @@ def build_parser(prog: str = "player") -> argparse.ArgumentParser:
                "of node /drillstring/player; rate: 'ros2 param set /drillstring/player rate R'. "
                "ROS arguments go after --ros-args.")
     p.add_argument("bag", help="bag directory or .mcap file")
-    p.add_argument("-r", "--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
+    p.add_argument("-r", "--rate", type=number(), default=1.0, help="playback speed factor (default 1.0)")
     p.add_argument("-l", "--loop", action="store_true", help="start again at the end")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None, help="replay only these topics")
     p.add_argument("--exclude-topics", nargs="+", metavar="TOPIC", default=None,
                    help="replay every topic but these")
-    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+    p.add_argument("--start-offset", type=number("seconds"), default=0.0, metavar="S",
                    help="skip the first S seconds of the bag")
-    p.add_argument("--playback-duration", type=float, default=0.0, metavar="S",
+    p.add_argument("--playback-duration", type=number("seconds"), default=0.0, metavar="S",
                    help="play only S seconds of bag time (0: to the end)")
-    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=0.0, metavar="HZ",
+    p.add_argument("--clock", type=number("Hz"), nargs="?", const=40.0, default=0.0, metavar="HZ",
                    help="publish /clock from bag time at HZ (default 40 Hz when given)")
-    p.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
+    p.add_argument("-d", "--delay", type=number("seconds"), default=0.0, metavar="S",
                    help="wait S seconds after creating the publishers (lets subscribers connect)")
     p.add_argument("--start-paused", action="store_true", help="start paused (resume with ~/resume)")
-    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+    p.add_argument("--wait-for-subscribers", type=number("seconds"), default=0.0, metavar="S",
                    help="before playing, wait up to S seconds until every replayed topic has a subscriber")
-    p.add_argument("--wait-for-acks", type=int, default=0, metavar="K",
+    p.add_argument("--wait-for-acks", type=number(integer=True), default=0, metavar="K",
                    help="every K messages of a reliable topic, wait until every subscriber acknowledged them "
                         "(0: never, the default; slow: each wait lasts until the next heartbeat, up to 3 s)")
-    p.add_argument("--ack-timeout", type=float, default=30.0, metavar="S",
+    p.add_argument("--ack-timeout", type=number("seconds"), default=30.0, metavar="S",
                    help="longest wait for subscribers' acknowledgements: per message while playing (then it "
                         "is given up), per --wait-for-acks wait, and before exiting (default 30 s)")
     return p

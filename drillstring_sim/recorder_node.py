@@ -29,6 +29,7 @@ import time
 
 from drillstring_sim import interfaces
 from drillstring_sim.bag import COMPRESSIONS, BagError, BagWriter
+from drillstring_sim.cli_args import ArgumentParser, number
 from drillstring_sim.errors import DrillstringError
 from drillstring_sim.node_args import parse_tool_args
 
@@ -43,7 +44,7 @@ def default_selection(topic: str) -> bool:
 
 
 def build_parser(prog: str = "recorder") -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog=prog, description="Record ROS 2 topics into a rosbag2 (Jazzy) MCAP bag directory. "
         "Default topics: everything under /drillstring, /clock and /diagnostics.",
         epilog="ROS arguments go after --ros-args (e.g. --ros-args -p use_sim_time:=true). "
@@ -56,23 +57,23 @@ def build_parser(prog: str = "recorder") -> argparse.ArgumentParser:
     p.add_argument("-a", "--all", action="store_true", help="record every topic")
     p.add_argument("--compression", choices=COMPRESSIONS, default="none",
                    help="MCAP chunk compression (default: none)")
-    p.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S",
+    p.add_argument("--max-bag-duration", type=number("seconds"), default=0.0, metavar="S",
                    help="split the bag into a new file every S seconds (0: never)")
-    p.add_argument("--max-bag-size", type=int, default=0, metavar="BYTES",
+    p.add_argument("--max-bag-size", type=number("bytes", integer=True), default=0, metavar="BYTES",
                    help="split the bag when a file reaches BYTES (0: never)")
-    p.add_argument("--flush-interval", type=float, default=0.25, metavar="S",
+    p.add_argument("--flush-interval", type=number("seconds"), default=0.25, metavar="S",
                    help="close the MCAP chunk and write it out at least every S seconds (default 0.25)")
-    p.add_argument("--discovery-period", type=float, default=0.1, metavar="S",
+    p.add_argument("--discovery-period", type=number("seconds"), default=0.1, metavar="S",
                    help="look for new topics every S seconds (default 0.1)")
     p.add_argument("--use-sim-time", action="store_true",
                    help="stamp messages with /clock time instead of wall time")
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="rclpy executor: events (rclpy's C++ EventsExecutor, fastest; default) or single "
                         "(SingleThreadedExecutor)")
-    p.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+    p.add_argument("--realtime-priority", type=number(integer=True), default=0, metavar="P",
                    help="run with SCHED_FIFO priority P (1-99, needs the privilege; 0: normal scheduling): "
                         "a recorder that is never starved stamps messages when they arrive")
-    p.add_argument("--duration", type=float, default=0.0, metavar="S",
+    p.add_argument("--duration", type=number("seconds"), default=0.0, metavar="S",
                    help="stop by itself after S seconds of wall time (0: run until stopped)")
     return p
 

@@ -148,6 +148,11 @@ def test_unknown_grid_name_is_reported_as_grid(capsys, tmp_path):
     (["compare", "fig12", "--timeout", "soon"], "argument --timeout: expected a number of seconds, got 'soon'"),
     (["compare", "fig12", "--reset-check", "x"], "argument --reset-check: expected a number of seconds"),
     (["compare", "fig12", "--domain-id", "one"], "argument --domain-id: expected an integer, got 'one'"),
+    (["record", "-o", "/tmp/never-written", "--flush-interval", "abc"],
+     "drillstring record: error: argument --flush-interval: expected a number of seconds, got 'abc'"),
+    (["record", "-o", "/tmp/never-written", "--max-bag-size", "1.5"], "argument --max-bag-size: expected an integer"),
+    (["play", "bags/fig12", "--rate", "fast"], "drillstring play: error: argument -r/--rate: expected a number"),
+    (["play", "bags/fig12", "--clock", "x"], "argument --clock: expected a number of Hz, got 'x'"),
 ])
 def test_non_numeric_option_value_is_one_line(capsys, args, expected):
     assert expected in one_line_error(capsys, *args)
