@@ -82,10 +82,16 @@ class FrictionLaw(NamedTuple):
         return direction * self.RW_cb, direction * self.RW_db, -(direction * self.decay)
 
 
+def friction_torque_limit(mu: float, R_b: float, W_ob: float) -> float:
+    """μ·R_b·W_ob [N·m]: the static (μ_sb) or Coulomb (μ_cb) friction torque of Table 3."""
+    return mu * R_b * W_ob
+
+
 def friction_law(p: PlantParameters) -> FrictionLaw:
     """The :class:`FrictionLaw` of one parameter set."""
     RW = p.R_b * p.W_ob
-    return FrictionLaw(T_sb=p.mu_sb * p.R_b * p.W_ob, T_cb=p.mu_cb * p.R_b * p.W_ob,
+    return FrictionLaw(T_sb=friction_torque_limit(p.mu_sb, p.R_b, p.W_ob),
+                       T_cb=friction_torque_limit(p.mu_cb, p.R_b, p.W_ob),
                        RW_cb=RW * p.mu_cb, RW_db=RW * (p.mu_sb - p.mu_cb),
                        decay=p.gamma / p.v_f, D_v=p.D_v)
 

@@ -131,13 +131,17 @@ class PlantParameters:
     # -- derived quantities (eqs. 7, Table 3) -------------------------------
     @property
     def T_sb(self) -> float:
-        """Maximum static friction torque μ_sb·R_b·W_ob [N·m]."""
-        return self.mu_sb * self.R_b * self.W_ob
+        """Maximum static friction torque μ_sb·R_b·W_ob [N·m] (the friction law's, :mod:`drillstring_sim.friction`)."""
+        from drillstring_sim.friction import friction_torque_limit
+
+        return friction_torque_limit(self.mu_sb, self.R_b, self.W_ob)
 
     @property
     def T_cb(self) -> float:
-        """Coulomb (dynamic) friction torque μ_cb·R_b·W_ob [N·m]."""
-        return self.mu_cb * self.R_b * self.W_ob
+        """Coulomb (dynamic) friction torque μ_cb·R_b·W_ob [N·m] (the friction law's)."""
+        from drillstring_sim.friction import friction_torque_limit
+
+        return friction_torque_limit(self.mu_cb, self.R_b, self.W_ob)
 
     @property
     def f_r_hz(self) -> float:
