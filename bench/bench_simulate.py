@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Speed and accuracy of the offline simulation (issue 2), measured side by side in one run.
+"""Speed and accuracy of the offline simulation against its speed targets, measured side by side in one run.
 
 (a) ``drillstring simulate fig12 --duration 1500`` as a subprocess (CLI start-up
     included) against real time: target ≥ 1000× on one core (CPU seconds of

@@ -1,4 +1,4 @@
-"""The paper's claims (issue 2), asserted from simulation output of the core.
+"""The paper's claims (the required ones of the reproduction report), asserted from simulation output of the core.
 
 Each test simulates the named case (``config/<case>.yaml``) with the default
 parameters and checks the claim against the time series.  The paper's
@@ -19,7 +19,7 @@ from drillstring_sim import metrics
 from drillstring_sim.cases import load_case, parse_set
 from drillstring_sim.offline import simulate_case
 
-BAND = 0.3  # rad/s, settling band of issue 2
+BAND = 0.3  # rad/s, the settling band of the PID studies (docs/model.md §4)
 
 
 @functools.lru_cache(maxsize=None)

@@ -71,15 +71,22 @@ def test_report_cites_only_files_of_the_repository(report_text):
         assert fact in section.replace("\\|", "|"), fact
 
 
-@pytest.mark.parametrize("root", ["drillstring_sim", "drillstring_pid", "docs", "README.md"])
+@pytest.mark.parametrize("root", ["drillstring_sim", "drillstring_pid", "docs", "bench", "config", "examples",
+                                  "launch", "test", "README.md"])
 def test_no_user_facing_text_refers_to_tracker_issues_or_outside_files(root):
+    """No file names an issue by number (a user has no such tracker; say what the thing is) or a file
+    outside the repository."""
+    import re
+
     paths = [REPO / root] if root.endswith(".md") else sorted((REPO / root).rglob("*.*"))
+    numbered_issue = re.compile(r"\bissues? #?\d")
     for path in paths:
-        if path.suffix not in (".py", ".md", ".xml", ".yaml"):
+        if path.suffix not in (".py", ".md", ".xml", ".yaml") or path == Path(__file__):
             continue
         text = path.read_text()
-        for needle in ("NOTES.md", "stick-slip-pid-paper.txt", "/work/", "issue 2", "issue 6"):
+        for needle in ("NOTES.md", "stick-slip-pid-paper.txt", "/work/"):
             assert needle not in text, (path, needle)
+        assert not numbered_issue.search(text), (path, numbered_issue.search(text).group(0))
 
 
 # -- 3, 4: a bad --set value names the --set item, a bad file value the file ---------------------------

@@ -1,4 +1,4 @@
-"""The event-located RK4 against a tight-tolerance ``solve_ivp`` reference (issue 2).
+"""The event-located RK4 against a tight-tolerance ``solve_ivp`` reference.
 
 Reference: :mod:`ivp_reference` (DOP853, rtol = atol = 1e-11, restarted at
 every located stick entry / breakaway with the new phase), written from the

@@ -1,4 +1,4 @@
-"""The repository is an ament_python package that ``colcon build`` installs the ROS way (issue 2).
+"""The repository is an ament_python package that ``colcon build`` installs the ROS way.
 
 A copy of the package sources is built with the venv's colcon into a
 temporary workspace (``--build-base``/``--install-base`` there), then the
