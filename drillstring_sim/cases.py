@@ -29,7 +29,7 @@ from drillstring_pid.pid import PIDGains
 from drillstring_sim.errors import ConfigError, ParameterError
 from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import PlantSettings
-from drillstring_sim.validation import invalid
+from drillstring_sim.validation import choice, invalid
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
@@ -233,13 +233,14 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
     unknown = sorted(set(run) - set(RUN_KEYS))
     if unknown:
         raise ParameterError(f"{where}unknown run setting {unknown[0]!r} (known: {', '.join(RUN_KEYS)})")
-    controller = run.get("controller", "none")
-    if controller not in CONTROLLERS:
-        raise blame(invalid("controller", controller, f"expected one of {', '.join(CONTROLLERS)}"), RUN)
     duration = run.get("duration_s", 100.0)
-    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (
-            math.isfinite(duration) and duration > 0):
-        raise blame(invalid("duration_s", duration, "must be a number > 0 s"), RUN)
+    try:
+        controller = choice("controller", run.get("controller", "none"), CONTROLLERS)
+        if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (
+                math.isfinite(duration) and duration > 0):
+            raise invalid("duration_s", duration, "must be a number > 0 s")
+    except ParameterError as exc:
+        raise blame(exc, RUN) from None
     return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=controller,
                 duration_s=float(duration), description=str(run.get("description", "")),
                 sections=sections)

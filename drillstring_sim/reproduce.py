@@ -308,7 +308,7 @@ def claims(runs: Runs) -> list[Claim]:
             rows.append(f"{sym}={getattr(c.plant, sym):g}: settles {_f(ts, 1)} s, {resticks(r)} re-sticks")
             ok = ok and ts is not None and ts <= 100.0 and resticks(r) == 0
         add(Claim(f"fig{fig}-robust", f"Fig. {fig}", f"{sym} ± 20 %: still settles by ≈ 90 s, no stick-slip",
-                  "stable by 90 s", "; ".join(rows), ok, f"perturbation size ± 20 % (chosen), eq. 21 reading"))
+                  "stable by 90 s", "; ".join(rows), ok, "perturbation size ± 20 % (chosen), eq. 21 reading"))
     return out
 
 
