@@ -5,8 +5,9 @@ contract (``docs/interfaces.md``): subscribe ``/drillstring/joint_states``,
 publish one stamped command on ``/drillstring/joint_command`` per state received
 (``sensor_msgs/JointState``, joint ``turntable``, effort = the motor torque,
 ``header.stamp`` = the state's stamp), computed with the state's stamp as the
-controller's time, so the loop is exact in lockstep and in realtime alike.  Inputs: ω_r, ω_b (velocities) and T_m (the
-turntable effort, the torque in force).  Every gains field is a ROS
+controller's time, so the loop is exact in lockstep and in realtime alike.
+Inputs: ω_r, ω_b (velocities) and T_m (the turntable effort, the torque in
+force).  Every gains field is a ROS
 parameter, changeable at run time (validated: a bad value is rejected with
 the reason and the running value stays).  ``use_sim_time`` defaults to true.
 

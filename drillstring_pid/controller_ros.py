@@ -32,11 +32,10 @@ class ControllerNode(Node):
     """Controller ``kind`` of :data:`drillstring_pid.controllers.CONTROLLERS` as node ``/drillstring/<name>``."""
 
     def __init__(self, kind: str) -> None:
-        cls, self.gains_type, self.section = CONTROLLERS[kind]
-        self.kind = kind
-        self.gain_names = self.gains_type.names()
-        super().__init__(self.section, namespace=ifc.NAMESPACE)
-        names, texts, gains_type, name = self.gain_names, descriptions(kind), self.gains_type, self.section
+        cls, gains_type, name = CONTROLLERS[kind]
+        names, texts = gains_type.names(), descriptions(kind)
+        self.gains_type, self.gain_names, self.section = gains_type, names, name
+        super().__init__(name, namespace=ifc.NAMESPACE)
         overrides = getattr(self, "_parameter_overrides", {})
         if "use_sim_time" not in overrides:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
@@ -58,7 +57,6 @@ class ControllerNode(Node):
         self.ctrl = cls(gains)
         # the PID reads the speeds only; the others also the turntable torque T_m
         self._speeds_only = getattr(self.ctrl, "speeds_only", False)
-        self._SetParametersResult = SetParametersResult
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pub = self.create_publisher(JointState, ifc.JOINT_COMMAND, COMMANDS)
         self.stats_file = node_params["stats_file"]
@@ -98,12 +96,12 @@ class ControllerNode(Node):
             gains = self.gains_type.from_mapping(changes, base=self.ctrl.gains) if changes else self.ctrl.gains
         except ParameterError as exc:
             self.get_logger().warning(f"rejected parameter change: {exc}")
-            return self._SetParametersResult(successful=False, reason=str(exc))
+            return SetParametersResult(successful=False, reason=str(exc))
         self.state_timeout_s = node_params.get("state_timeout_s", self.state_timeout_s)
         if changes:
             self.ctrl.set_gains(gains)
             self.get_logger().info("gains changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
-        return self._SetParametersResult(successful=True)
+        return SetParametersResult(successful=True)
 
     def _watch(self) -> None:
         # only once the plant ran (a second, later state arrived): before, a plant that published its

@@ -50,12 +50,12 @@ def set_parent_death_signal(expected_parent: int, sig: int = DEATH_SIGNAL) -> No
         os._exit(128 + int(sig))  # only if sig's default action does not end the process
 
 
-def wrap(argv: list[str], parent: int | None = None) -> list[str]:
+def wrap(argv: list[str]) -> list[str]:
     """``argv`` run through this module with the parent-death signal (unchanged where unsupported)."""
     if not supported():
         return list(argv)
     flags = ["-P"] if sys.version_info >= (3, 11) else []  # not the current directory's drillstring_sim
-    return [sys.executable, *flags, "-m", __name__, str(os.getpid() if parent is None else parent), "--", *argv]
+    return [sys.executable, *flags, "-m", __name__, str(os.getpid()), "--", *argv]
 
 
 def popen(argv, **kwargs):

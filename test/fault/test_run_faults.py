@@ -103,15 +103,14 @@ GONE_TIMEOUT_S = 10.0  # parent dead -> every child gone (measured: well under t
 def descendants(pid: int) -> dict[int, str]:
     """pid -> executable name of every process below ``pid`` (children, their children, ...)."""
     table = process_table()
-    parent_of = {child: ppid for child, (ppid, _) in table.items()}
-    names = {child: name for child, (_, name) in table.items()}
+    children: dict[int, list[int]] = {}
+    for child, (ppid, _) in table.items():
+        children.setdefault(ppid, []).append(child)
     found, todo = {}, [pid]
     while todo:
-        p = todo.pop()
-        for child, ppid in parent_of.items():
-            if ppid == p and child not in found:
-                found[child] = names[child]
-                todo.append(child)
+        for child in children.get(todo.pop(), []):
+            found[child] = table[child][1]
+            todo.append(child)
     return found
 
 
