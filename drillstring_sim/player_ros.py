@@ -155,7 +155,7 @@ class Player(Node):
                 self.get_logger().warning(f"no subscriber after {args.wait_for_subscribers} s on: "
                                           f"{', '.join(missing)}")
 
-    def wait_acked(self, topic: str, timeout: float, stop: threading.Event | None = None) -> bool:
+    def wait_acked(self, topic: str, timeout: float, stop: threading.Event) -> bool:
         """Wait until every reliable subscriber of ``topic`` acknowledged everything published on it
         (at most ``timeout`` s; returns early, False, once ``stop`` is set)."""
         deadline = time.monotonic() + timeout
@@ -164,7 +164,7 @@ class Player(Node):
             if self.pubs[topic].wait_for_all_acked(Duration(nanoseconds=int(min(max(left, 0.0), 0.1) * 1e9))):
                 self.unacked[topic] = 0
                 return True
-            if left <= 0 or (stop is not None and stop.is_set()):
+            if left <= 0 or stop.is_set():
                 return False
 
     def _publish(self, topic: str, data: bytes) -> None:
@@ -233,11 +233,12 @@ class Player(Node):
         """At the end: wait (at most --ack-timeout, or until ``cut`` is set) until every subscriber
         acknowledged everything; warnings for what was not (by topic), and for a rate not held."""
         timeout = self.args.ack_timeout
-        deadline = time.monotonic() + timeout
+        t0 = time.monotonic()
+        deadline = t0 + timeout
         pending = [t for t, n in self.unacked.items() if n]
         missing = {t: self.unacked[t] for t in pending
                    if not self.wait_acked(t, max(deadline - time.monotonic(), 0.0), cut)}
-        self.acked_after_s = None if missing else time.monotonic() - deadline + timeout
+        self.acked_after_s = None if missing else time.monotonic() - t0
         lines = []
         if missing:
             when = "when a signal cut the wait short" if cut.is_set() else f"within {timeout} s of the end"

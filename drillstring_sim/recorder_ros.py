@@ -129,15 +129,16 @@ class Recorder(Node):
     def _callback(self, topic: str, drop_copies: bool = False):
         write = self.writer.write
         clock = self.get_clock()
-        last = [None]
+        last = None
 
         def on_message(data):
+            nonlocal last
             if drop_copies:
-                if data == last[0]:
+                if data == last:
                     # the same stamped state again (a lockstep plant re-sent it): one state, one message
                     self.copies_dropped[topic] = self.copies_dropped.get(topic, 0) + 1
                     return
-                last[0] = data
+                last = data
             try:
                 write(topic, data, clock.now().nanoseconds)
             except (OSError, BagError) as exc:

@@ -24,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from drillstring_sim import interfaces  # noqa: E402
 from rosutil import Processes, executable, ros_env, wait_for  # noqa: E402
+from test_player_timeline import FakeClock  # noqa: E402
 
 SELF = Path(__file__).resolve()
 #: what the fake plant publishes (its publishers below)
@@ -175,14 +176,6 @@ def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
     np.testing.assert_allclose(seg[:, 1, 0], res.theta_br, rtol=1e-6, atol=1e-6)  # float32 in Rerun
     np.testing.assert_allclose(seg[1:, 0, 1], res.omega_br[:-1], rtol=1e-6, atol=1e-6)
     assert has_blueprint(out)
-
-
-class FakeClock:
-    def __init__(self):
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 def _stream(policy, clock, rate_hz: float, seconds: float) -> list[int]:
