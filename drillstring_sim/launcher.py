@@ -35,6 +35,7 @@ from drillstring_sim import interfaces as ifc
 from drillstring_sim.cases import CONTROLLERS as CASE_CONTROLLERS
 from drillstring_sim.cases import case_names, load_case, parse_set
 from drillstring_sim.errors import ConfigError, DrillstringError, ParameterError
+from drillstring_sim.node_runtime import STOP_SIGNALS  # each stops the run as Ctrl-C does
 
 CLOCKS = ("lockstep", "realtime")
 STOP_TIMEOUT_S = 8.0  # per signal when stopping a child (the nodes wait up to 4 s for acknowledgements)
@@ -42,7 +43,6 @@ WRITER_STOP_TIMEOUT_S = 20.0  # recorder / bridge: time to finish their files pe
 CONNECT_TIMEOUT_S = 30.0
 LOCKSTEP_RECORD_TIMEOUT_S = 3.0  # command_timeout_s in lockstep while recording (unless --set)
 STALL_TIMEOUT_S = 30.0  # no new state for this long: give up
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)  # each stops the run as Ctrl-C does
 
 
 class RunError(DrillstringError):
@@ -398,12 +398,12 @@ def plan(args) -> dict:
     import atexit
     import tempfile
 
-    stats_dir = Path(tempfile.mkdtemp(prefix="drillstring-run-"))
-    atexit.register(shutil.rmtree, stats_dir, True)
+    run_tmp = Path(tempfile.mkdtemp(prefix="drillstring-run-"))
+    atexit.register(shutil.rmtree, run_tmp, True)
     stats_files = []  # what plant and controller published, per topic: checked against the bag at the end
 
     def stats_file(node: str) -> str:
-        stats_files.append(str(stats_dir / f"{node}.json"))
+        stats_files.append(str(run_tmp / f"{node}.json"))
         return stats_files[-1]
 
     plant_params = {**overrides.get("plant", {}), **node_only, "clock_mode": clock, "start_paused": True,
@@ -440,7 +440,7 @@ def plan(args) -> dict:
         exe = find_executable(EXECUTABLES[controller])
         if exe is None:
             raise RunError(f"{EXECUTABLES[controller]} executable not found (run `make setup`)")
-        params_file = stats_dir / "params.yaml"
+        params_file = run_tmp / "params.yaml"
         write_params(case, params_file, duration, [controller])
         # state_timeout_s, realtime_priority...: the same node parameters
         ctrl_params = {**pid_node_only, "stats_file": stats_file(controller)}

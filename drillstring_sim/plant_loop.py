@@ -122,14 +122,6 @@ class Lockstep:
             raise RuntimeError("no answer to take")
         return self.value
 
-    def forget(self) -> None:
-        """Nothing is waiting (reset, controller lost): the next :meth:`published` starts afresh."""
-        self.stamp, self.answered, self.value = None, False, None
-        self.copies = 0
-        self.drain_until = -math.inf
-        self.plain_seen = 0
-
-
 class LatestCommand:
     """Realtime: the latest valid command applies; its age is reported in control periods.
 
@@ -208,7 +200,7 @@ class LoopStatistics:
 
     @staticmethod
     def _zero() -> dict:
-        return {"steps": 0, "answer_waits": 0, "answer_wait_s": 0.0, "ack_waits": 0, "ack_wait_s": 0.0,
+        return {"steps": 0, "answer_wait_s": 0.0, "ack_waits": 0, "ack_wait_s": 0.0,
                 "resends": 0}
 
     def _add(self, key: str, value) -> None:
@@ -217,9 +209,7 @@ class LoopStatistics:
 
     def step(self, answer_wait_s: float = 0.0) -> None:
         self._add("steps", 1)
-        if answer_wait_s > 0.0:
-            self._add("answer_waits", 1)
-            self._add("answer_wait_s", answer_wait_s)
+        self._add("answer_wait_s", answer_wait_s)
 
     def ack_wait(self, seconds: float) -> None:
         self._add("ack_waits", 1)

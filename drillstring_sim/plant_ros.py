@@ -42,6 +42,9 @@ DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH, reliabili
                   durability=DurabilityPolicy.VOLATILE)
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+# commands: deep history, so a burst of answers (to re-sent copies of a late state) is never cut short
+COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def _finite(x) -> bool:
@@ -64,7 +67,7 @@ class PlantNode(Node):
         self.t_base = 0.0
         self.t = 0.0
         self.u = self.settings.open_loop_command
-        # commands: latest valid value per kind, wall time of arrival, sequence numbers
+        # commands: latest valid value per kind and its wall time of arrival
         self.cmd = {"torque": None, "velocity": None}
         self.cmd_wall = {"torque": None, "velocity": None}
         self.lock = Lockstep(RESEND_AFTER_S, DRAIN_S)  # lockstep: which command answers the waiting state
@@ -74,7 +77,6 @@ class PlantNode(Node):
         self.published = collections.Counter()  # messages published per topic (copies not counted)
         self.initial_published = False
         self.command_publishers: dict[str, int] = {}
-        self.finished_logged = False
         self.command_age_periods: int | None = None
         self.rejected = 0
         self.clamped = 0
@@ -104,24 +106,18 @@ class PlantNode(Node):
         # lockstep: every per-state stream keep-all, so a subscriber that cannot keep up (a recorder) slows
         # the loop down instead of losing messages on any of them; realtime: deep keep-last (the wall clock
         # paces the loop, a recorder may lag STREAM_DEPTH samples and lose none)
-        keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.VOLATILE)
-        streams = keep_all if self.settings.clock_mode == "lockstep" else DEEP
+        streams = KEEP_ALL if self.settings.clock_mode == "lockstep" else DEEP
         self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
         self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
                                for name, topic in ifc.QUANTITY_TOPICS.items()}
         self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
         self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, RELIABLE)
-        # commands: deep history, so a burst of answers (to re-sent copies of a late state) is never cut
-        # short on this side, which would upset the lockstep count of answers still due
-        commands = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                              reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
-                                 commands)
+                                 COMMANDS)
         self.create_subscription(Float64, ifc.VELOCITY_CMD,
-                                 lambda m: self._on_command(m.data, "velocity"), commands)
-        self.create_subscription(JointState, ifc.JOINT_COMMAND, self._on_joint_command, commands)
+                                 lambda m: self._on_command(m.data, "velocity"), COMMANDS)
+        self.create_subscription(JointState, ifc.JOINT_COMMAND, self._on_joint_command, COMMANDS)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(Trigger, "~/pause", self._srv_pause)
         self.create_service(Trigger, "~/resume", self._srv_resume)
@@ -134,8 +130,6 @@ class PlantNode(Node):
         self.msg_clock = Clock()
         self.msg_float = Float64()
         self.msg_bool = Bool()
-        self._msgs = (DiagnosticArray, DiagnosticStatus, KeyValue)
-        self._SetParametersResult = SetParametersResult
         s = self.settings
         self.get_logger().info(
             f"plant ready: {s.clock_mode} at {s.rate_hz:g} Hz, drive_mode {s.drive_mode}, "
@@ -204,7 +198,7 @@ class PlantNode(Node):
                 self._apply_node_parameters(node_values, settings)
         except ParameterError as exc:
             self.get_logger().warning(f"rejected parameter change: {exc}")
-            return self._SetParametersResult(successful=False, reason=str(exc))
+            return SetParametersResult(successful=False, reason=str(exc))
         if settings.rate_hz != self.settings.rate_hz:
             self.t_base, self.k = self.t, 0
         if settings.drive_mode != self.settings.drive_mode:
@@ -214,7 +208,7 @@ class PlantNode(Node):
         self._decimation(settings)
         if changes.keys() - {"use_sim_time"}:
             self.get_logger().info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
-        return self._SetParametersResult(successful=True)
+        return SetParametersResult(successful=True)
 
     # -- commands ---------------------------------------------------------
     def _on_joint_command(self, m) -> None:
@@ -275,12 +269,12 @@ class PlantNode(Node):
             self.fallback_active = False
             self.get_logger().info("command received: fallback ended")
 
-    def _cmd_topic(self) -> str:
-        plain = ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
-        return f"{ifc.JOINT_COMMAND} or {plain}"
-
     def _command_topics(self) -> tuple[str, str]:
+        """The stamped and the plain command topic of the active drive mode."""
         return ifc.JOINT_COMMAND, ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
+
+    def _cmd_topic(self) -> str:
+        return " or ".join(self._command_topics())
 
     def _check_command_publishers(self) -> None:
         """WARN when a command topic has more than one publisher (two controllers fight over the plant)."""
@@ -420,9 +414,6 @@ class PlantNode(Node):
         self.states_resent += 1
         self._publish(self.pub_joints, self.msg_joints, copy=True)
 
-    def _command_publishers(self) -> int:
-        return self.count_publishers(self._cmd_topic())
-
     def step(self, now: float, answer: float | None = None) -> None:
         """Advance one period with ``answer`` (lockstep: the command paired with the state) or, without
         one, the command in force, the open-loop value or the fallback."""
@@ -489,7 +480,6 @@ class PlantNode(Node):
             self.get_logger().error(f"stats_file {self.stats_file!r}: {exc}")
 
     def publish_diagnostics(self) -> None:
-        DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
         now = time.monotonic()
         w0, t0 = self.rate_window
         if now > w0:
@@ -618,8 +608,6 @@ class PlantNode(Node):
             if lock.ready(now):
                 return True
         waited = lock.waiting_s(now)
-        publishers = sum(self.count_publishers(t) for t in self._command_topics()) if (
-            waited > s.command_timeout_s or lock.due_resend(now)) else 1
         if lock.due_resend(now):
             # no answer yet: re-send the state (a new sample also makes the middleware repair a lost one
             # at once instead of at its next heartbeat, and a subscriber that joined late gets it)
@@ -640,7 +628,7 @@ class PlantNode(Node):
                     f"t={self.t:.6f} s: controller lost? still waiting, re-sending the state "
                     f"(command_fallback={s.command_fallback} after lockstep_give_up_s="
                     f"{self.lockstep_give_up_s:g} s or when no publisher is left)")
-            gone = waited > s.command_timeout_s and not publishers
+            gone = waited > s.command_timeout_s and not any(self.count_publishers(t) for t in self._command_topics())
             if gone or waited > self.lockstep_give_up_s:
                 self.controller_lost = True
                 self.answer_late = False

@@ -10,6 +10,9 @@ import time
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.cases import load_case, parse_set
@@ -35,8 +38,6 @@ class Listener:
         from rclpy.experimental import EventsExecutor
         from rclpy.node import Node
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64
 
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
         self.context = rclpy.Context()
@@ -70,8 +71,6 @@ class Listener:
         with self.lock:
             self.states.append(row)
         if self.controller is not None:
-            from std_msgs.msg import Float64
-
             u = self.controller(row)
             if u is None:
                 return
@@ -79,13 +78,10 @@ class Listener:
             if not self.stamped:
                 self.pub.publish(Float64(data=float(u)))
                 return
-            from builtin_interfaces.msg import Time
-            from sensor_msgs.msg import JointState
-
-            for stamp, value in (u if isinstance(u, list) else [(m.header.stamp.sec * 10**9
-                                                                 + m.header.stamp.nanosec, u)]):
+            for stamp, value in (u if isinstance(u, list) else [(None, u)]):  # None: the state's own stamp
                 cmd = JointState(name=[ifc.COMMAND_JOINT], effort=[float(value)])
-                cmd.header.stamp = Time(sec=stamp // 10**9, nanosec=stamp % 10**9)
+                cmd.header.stamp = m.header.stamp if stamp is None else Time(sec=stamp // 10**9,
+                                                                              nanosec=stamp % 10**9)
                 self.pub.publish(cmd)
 
     def _on_diag(self, m):
