@@ -35,10 +35,14 @@ def parse_tool_args(parse: Callable[[list[str]], object], prog: str, argv: list[
 
     ``parse`` (e.g. ``parser.parse_args``) gets the arguments around ``--ros-args``; the ROS arguments
     stay in ``argv`` for ``rclpy.init``.  A malformed ``--ros-args`` part: one error line, exit status 2.
+    ``-h``/``--help`` before ``--ros-args`` is answered by ``parse`` before rclpy is imported (instant).
     """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    before_ros = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in before_ros or "--help" in before_ros:
+        parse(before_ros)  # argparse prints the help and exits
     from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv[1:] if argv is None else list(argv)
     try:
         own = remove_ros_args([prog, *argv])[1:]
     except Exception as exc:  # noqa: BLE001 - rcl's argument parser: a bad --ros-args part, one line

@@ -32,6 +32,7 @@ import sys
 
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.errors import ParameterError
+from drillstring_sim.parameters import DESCRIPTIONS as MODEL_DESCRIPTIONS
 from drillstring_sim.parameters import UNITS as MODEL_UNITS
 from drillstring_sim.parameters import PlantParameters
 from drillstring_sim.plant_settings import CHOICES, PlantSettings
@@ -39,21 +40,6 @@ from drillstring_sim.node_args import check_user_args
 from drillstring_sim.node_runtime import (check_priority, default_localhost_discovery, init_ros, make_executor,
                                           set_priority, shutdown, stop_on_signals)
 
-MODEL_DESCRIPTIONS = {
-    "J_r": "turntable (top-drive) moment of inertia",
-    "J_b": "BHA moment of inertia",
-    "k": "equivalent torsional stiffness of the string",
-    "c": "equivalent torsional damping of the string",
-    "c_r": "drilling-fluid viscous damping at the turntable",
-    "c_b": "drilling-fluid viscous damping at the BHA",
-    "W_ob": "weight on bit",
-    "R_b": "bit radius",
-    "mu_sb": "static friction coefficient",
-    "mu_cb": "Coulomb (dynamic) friction coefficient",
-    "D_v": "zero-velocity band of the Karnopp model",
-    "gamma": "Stribeck decay constant",
-    "v_f": "Stribeck reference velocity",
-}
 SETTING_DESCRIPTIONS = {
     "drive_mode": ("torque: turntable driven by a motor torque; velocity: prescribed turntable speed", ""),
     "torque_nm": ("open-loop motor torque until the first torque command arrives", "N·m"),

@@ -178,19 +178,9 @@ class Timeline:
             return False
 
 
-def _answer_help(argv: list[str], prog: str = "player") -> None:
-    """``-h``/``--help`` before ``--ros-args``: argparse prints the help and exits, without importing rclpy
-    (which :func:`~drillstring_sim.node_args.parse_tool_args` imports to take the ROS arguments out)."""
-    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
-    if "-h" in own or "--help" in own:
-        build_parser(prog).parse_args(own)
-
-
 def main(argv: list[str] | None = None, prog: str = "player") -> int:
     from drillstring_sim.node_runtime import init_ros, shutdown, stop_on_signals
 
-    argv = sys.argv[1:] if argv is None else list(argv)
-    _answer_help(argv, prog)
     argv, args = parse_tool_args(build_parser(prog).parse_args, prog, argv)
     try:
         _check_args(args)

@@ -210,10 +210,6 @@ def main(argv: list[str] | None = None) -> int:
     from drillstring_sim.node_args import parse_tool_args
     from drillstring_sim.node_runtime import init_ros, shutdown, stop_on_signals
 
-    argv = sys.argv[1:] if argv is None else list(argv)
-    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
-    if "-h" in own or "--help" in own:  # argparse prints the help and exits, before rclpy is imported
-        build_parser().parse_args(own)  # (parse_tool_args imports it to take the ROS arguments out)
     try:
         argv, args = parse_tool_args(parse_args, "rerun_bridge", argv)
     except DrillstringError as exc:

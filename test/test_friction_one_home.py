@@ -74,7 +74,8 @@ def directions(r):
                                PlantParameters(W_ob=0.0), PlantParameters(mu_sb=0.5, mu_cb=0.5)])
 def test_the_law_holds_the_coefficients_of_eq_3_and_table_3(p):
     law = friction.friction_law(p)
-    assert law.T_sb == p.T_sb and law.T_cb == p.T_cb  # Table 3, bit for bit
+    # Table 3, written out here (PlantParameters.T_sb/T_cb take it from the friction module too)
+    assert law.T_sb == p.mu_sb * p.R_b * p.W_ob == p.T_sb and law.T_cb == p.mu_cb * p.R_b * p.W_ob == p.T_cb
     assert law.decay == p.gamma / p.v_f and law.D_v == p.D_v
     assert law.RW_cb == pytest.approx(p.T_cb, rel=1e-15, abs=0.0)
     assert law.RW_cb + law.RW_db == pytest.approx(p.T_sb, rel=1e-15, abs=0.0)  # Stribeck: T_sb at rest
