@@ -332,7 +332,11 @@ def test_connect_pushes_to_a_running_viewer_server(tmp_path):
     duration, dt = 3.0, 0.01
     res = simulated(duration, dt)
     with Processes(ros_env(), log_dir=tmp_path) as procs:
-        viewer = procs.start("receiver", [str(Path(sys.executable).parent / "rerun"), "--save", str(received),
+        # the viewer binary itself: the `rerun` script runs it as a child, which would outlive the script's stop
+        import rerun_cli
+
+        viewer_exe = Path(rerun_cli.__file__).parent / "rerun"
+        viewer = procs.start("receiver", [str(viewer_exe), "--save", str(received),
                                           "--bind", "127.0.0.1", "--port", str(port)])
         wait_for(lambda: _listening(port), 30, what="receiver listening")
         bridge = procs.start("bridge", [executable("rerun_bridge"), "--connect",
