@@ -69,8 +69,8 @@ def drop_caches() -> str:
 
 
 def popen(argv, env, **kw):
-    """A child in its own session that gets SIGTERM if this bench dies (drillstring_sim.supervision)."""
-    from drillstring_sim.supervision import popen as supervised
+    """A child in its own session that gets SIGTERM if this bench dies (drillstring_sim.ros.supervision)."""
+    from drillstring_sim.ros.supervision import popen as supervised
 
     return supervised(argv, env=env, stdin=subprocess.DEVNULL, start_new_session=True, **kw)
 

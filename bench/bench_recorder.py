@@ -31,7 +31,7 @@ sys.path.insert(0, str(REPO / "test"))
 from rosutil import Processes, executable, ros_env, wait_for  # noqa: E402
 
 from drillstring_sim import interfaces  # noqa: E402
-from drillstring_sim.bag import BagReader  # noqa: E402
+from drillstring_sim.io.bag import BagReader  # noqa: E402
 
 BLASTER = r"""
 import sys, time

@@ -57,7 +57,7 @@ def resume_plant(env: dict) -> None:
 
 
 def live(duration: float, rate_hz: float, quantities_rate_hz: float) -> None:
-    from drillstring_sim.rerun_log import read_rrd
+    from drillstring_sim.io.rerun_log import read_rrd
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.rrd"
@@ -105,9 +105,9 @@ def live(duration: float, rate_hz: float, quantities_rate_hz: float) -> None:
 def batching(rows: int) -> None:
     import rerun as rr
 
-    from drillstring_sim import rerun_log
-    from drillstring_sim.parameters import PlantParameters
-    from drillstring_sim.simulation import simulate
+    from drillstring_sim.io import rerun_log
+    from drillstring_sim.core.parameters import PlantParameters
+    from drillstring_sim.core.simulation import simulate
 
     res = simulate(PlantParameters(), rows / 1000.0, drive_mode="velocity", command=5.0, dt=0.001)
     t_ns = rerun_log.seconds_to_ns(res.t)

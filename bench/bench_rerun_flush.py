@@ -29,7 +29,7 @@ def record(res, path: Path, policy, clock, rate_hz: float) -> tuple[int, int]:
     """Rows of ``res`` at ``rate_hz`` rows per (fake) wall second; returns (bytes, sends)."""
     import rerun as rr
 
-    from drillstring_sim import rerun_log
+    from drillstring_sim.io import rerun_log
 
     rec = rerun_log.open_recording()
     rec.set_sinks(rr.FileSink(str(path)), default_blueprint=rerun_log.blueprint())
@@ -55,7 +55,7 @@ def record(res, path: Path, policy, clock, rate_hz: float) -> tuple[int, int]:
 
 
 def main() -> int:
-    from drillstring_sim.rerun_bridge import FLUSH_PERIOD_FILE_S, FLUSH_PERIOD_VIEWER_S, FLUSH_ROWS, FlushPolicy
+    from drillstring_sim.ros.rerun_bridge import FLUSH_PERIOD_FILE_S, FLUSH_PERIOD_VIEWER_S, FLUSH_ROWS, FlushPolicy
     from test_rerun_bridge import FakeClock, simulated
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

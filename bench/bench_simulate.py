@@ -37,9 +37,9 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 from drillstring_pid.pid import PID  # noqa: E402
-from drillstring_sim import metrics  # noqa: E402
-from drillstring_sim.cases import load_case  # noqa: E402
-from drillstring_sim.simulation import simulate  # noqa: E402
+from drillstring_sim.core import metrics  # noqa: E402
+from drillstring_sim.studies.cases import load_case  # noqa: E402
+from drillstring_sim.core.simulation import simulate  # noqa: E402
 from ivp_reference import reference_pid  # noqa: E402
 
 CASE = "fig12"

@@ -7,10 +7,10 @@ The runs are the ``bench`` preset of ``drillstring sweep``: the Fig. 12 case
 side in one process:
 
 1. one by one: ``--sample`` runs spread over the grid, each a plain
-   :func:`drillstring_sim.simulation.simulate` closed loop with
+   :func:`drillstring_sim.core.simulation.simulate` closed loop with
    :class:`drillstring_pid.pid.PID`; the time for all runs is extrapolated
    from the mean (said so in the output);
-2. the sweep: all runs through :func:`drillstring_sim.sweep.run_points`
+2. the sweep: all runs through :func:`drillstring_sim.studies.sweep.run_points`
    (numpy over runs, ``--workers`` processes).
 
 Prints both times, the ratio and whether the goal (all runs in at most 60 s)
@@ -42,8 +42,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from drillstring_pid.pid import PID
-    from drillstring_sim.simulation import simulate
-    from drillstring_sim.sweep import build_points, parse_axis, run_points
+    from drillstring_sim.core.simulation import simulate
+    from drillstring_sim.studies.sweep import build_points, parse_axis, run_points
 
     side = max(1, int(round(math.sqrt(args.runs))))
     axes = [parse_axis(f"K_p=5:30:{side}", "pid"), parse_axis(f"K_i=5:60:{math.ceil(args.runs / side)}", "pid")]
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     t_sweep = time.perf_counter() - t0 + t_build
     load1 = os.getloadavg()
 
-    from drillstring_sim.metrics import first_breakaway_time
+    from drillstring_sim.core.metrics import first_breakaway_time
 
     mismatch = 0
     for p, r in zip(sample, singles):

@@ -2,7 +2,7 @@
 
 Every controller follows the protocol of :class:`drillstring_pid.pid.PID`:
 ``ctrl(t, y) -> torque [N·m]`` once per sample, where ``y`` has the
-:class:`~drillstring_sim.model.PlantOutputs` attributes (``omega_r``,
+:class:`~drillstring_sim.core.model.PlantOutputs` attributes (``omega_r``,
 ``omega_b``, ``T_m`` are used), plus :meth:`reset`.  Gains are validated
 frozen dataclasses.  Equations, tuning rules and references are in
 ``docs/controllers.md``; in short (e = Ω_ref − ω_r, a speed controller of the
@@ -39,9 +39,9 @@ from types import SimpleNamespace
 import numpy as np
 
 from drillstring_pid.pid import ANTI_WINDUP_MODES, PID, PIDGains
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.validation import as_numbers, reject_unknown, require, require_below
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.validation import as_numbers, reject_unknown, require, require_below
 
 _TABLE1 = PlantParameters()
 #: Default output limits: the plant's default command clamp, ±50 kN·m.
@@ -405,7 +405,7 @@ def make_batch(name: str, gains_list):
 
 
 def case_gains(case, name: str):
-    """Gains of controller ``name`` for a :class:`~drillstring_sim.cases.Case`.
+    """Gains of controller ``name`` for a :class:`~drillstring_sim.studies.cases.Case`.
 
     ``pid`` is the case's ``/drillstring/pid`` section.  The others start from
     their Table 1 tuning, take the case's setpoint (``pid.setpoint_rad_s``,

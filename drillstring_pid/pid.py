@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from drillstring_sim.validation import as_numbers, invalid, reject_unknown, require, require_below
+from drillstring_sim.core.validation import as_numbers, invalid, reject_unknown, require, require_below
 
 ANTI_WINDUP_MODES = ("none", "back_calculation", "conditional")
 
@@ -76,7 +76,7 @@ class PID:
     """
 
     #: The command depends on the measured ω_r and ω_b only: loops such as
-    #: :func:`~drillstring_sim.simulation.simulate` may call
+    #: :func:`~drillstring_sim.core.simulation.simulate` may call
     #: ``update(t, omega_r, omega_b)`` instead of ``pid(t, y)``.
     speeds_only = True
 

@@ -28,7 +28,7 @@ NAMESPACE = "drillstring"
 
 
 def _nodes(context):
-    from drillstring_sim.cases import load_case
+    from drillstring_sim.studies.cases import load_case
 
     case = LaunchConfiguration("case").perform(context)
     params_file = LaunchConfiguration("params_file").perform(context)
@@ -38,7 +38,7 @@ def _nodes(context):
     if clock_mode not in ("realtime", "lockstep"):
         raise RuntimeError(f"clock_mode:={clock_mode!r}: expected realtime or lockstep")
     resolved = load_case(params_file)  # validates the file: one clear error before anything starts
-    from drillstring_sim.cases import CONTROLLERS
+    from drillstring_sim.studies.cases import CONTROLLERS
 
     controller = LaunchConfiguration("controller").perform(context) or resolved.controller
     if controller not in CONTROLLERS:
@@ -70,7 +70,7 @@ def _nodes(context):
         # the controller's section (case gains or defaults, the case's setpoint) as drillstring compare writes it
         import tempfile
 
-        from drillstring_pid.compare import EXECUTABLES, write_params
+        from drillstring_sim.studies.compare import EXECUTABLES, write_params
         from drillstring_pid.controllers import CONTROLLERS as NODES
 
         ctrl_file = os.path.join(tempfile.mkdtemp(prefix="drillstring-launch-"), "params.yaml")

@@ -1,8 +1,8 @@
 """Tight-tolerance reference solutions with scipy ``solve_ivp`` (tests and benchmarks only).
 
 Written from the paper's equations (1), (3)/(16) and (21), independently of
-``drillstring_sim.integrator`` / ``model``: only the parameter values are
-taken from :class:`~drillstring_sim.parameters.PlantParameters`.
+``drillstring_sim.core.integrator`` / ``model``: only the parameter values are
+taken from :class:`~drillstring_sim.core.parameters.PlantParameters`.
 
 The model is integrated phase by phase.  Each phase is smooth:
 

@@ -76,7 +76,7 @@ def ros_env(domain_id: int | None = None, **extra: str) -> dict[str, str]:
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"
     # the nodes' short participant lease for every process a test starts (test-local publishers too):
     # a killed one is dropped from its domain within 2 s, before the id is handed to another test
-    from drillstring_sim.node_runtime import default_fastdds_profile
+    from drillstring_sim.ros.node_runtime import default_fastdds_profile
 
     default_fastdds_profile(env)
     env.update(extra)
@@ -129,8 +129,8 @@ class Processes:
 
     def start(self, name: str, argv: list[str], **kwargs) -> subprocess.Popen:
         """Start ``argv`` in its own session; it gets SIGTERM when this (pytest) process dies, however
-        (:mod:`drillstring_sim.supervision`: the parent-death signal, from this thread)."""
-        from drillstring_sim.supervision import popen
+        (:mod:`drillstring_sim.ros.supervision`: the parent-death signal, from this thread)."""
+        from drillstring_sim.ros.supervision import popen
 
         log = open(self.log_dir / f"{name}.log", "w+b") if self.log_dir else subprocess.DEVNULL
         proc = popen(argv, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True, **kwargs)

@@ -18,8 +18,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
-from drillstring_sim import bag
-from drillstring_sim.bag import BagError, BagReader, BagWriter, Qos
+from drillstring_sim.io import bag
+from drillstring_sim.io.bag import BagError, BagReader, BagWriter, Qos
 
 BIN = Path(sys.executable).parent
 T0 = 1_700_000_000_000_000_000

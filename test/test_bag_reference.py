@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_sim import bag
-from drillstring_sim.cases import load_case
-from drillstring_sim.offline import simulate_case
+from drillstring_sim.io import bag
+from drillstring_sim.studies.cases import load_case
+from drillstring_sim.studies.offline import simulate_case
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 REFERENCE = ("fig2", "fig12")

@@ -10,10 +10,10 @@ import pytest
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from drillstring_pid.compare import stamp_findings
-from drillstring_sim.bag import BagWriter
-from drillstring_sim.bag_verify import compare, load_stats, verify
-from drillstring_sim.errors import ConfigError
+from drillstring_sim.studies.compare import stamp_findings
+from drillstring_sim.io.bag import BagWriter
+from drillstring_sim.io.bag_verify import compare, load_stats, verify
+from drillstring_sim.core.errors import ConfigError
 
 ANGLE, VELOCITY = "/drillstring/bit/angle", "/drillstring/bit/velocity"
 
@@ -64,7 +64,7 @@ def test_bag_verify_cli_exit_status_and_bad_stats_file(tmp_path):
     bag = _bag(tmp_path / "bag", {ANGLE: 2})
     good = _stats(tmp_path / "a.json", {ANGLE: 2})
     short = _stats(tmp_path / "b.json", {ANGLE: 3})
-    run = [sys.executable, "-m", "drillstring_sim.cli", "bag", "verify", str(bag), "--against"]
+    run = [sys.executable, "-m", "drillstring_sim.cli.main", "bag", "verify", str(bag), "--against"]
     assert subprocess.run([*run, str(good)], capture_output=True, text=True).returncode == 0
     out = subprocess.run([*run, str(short)], capture_output=True, text=True)
     assert out.returncode == 1 and "bag incomplete: 1 message(s) missing" in out.stdout

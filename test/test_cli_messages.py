@@ -1,6 +1,6 @@
 """What the ``drillstring`` commands tell a user: each message names the option, the value and where it came from.
 
-No ROS: the CLI runs in-process (``drillstring_sim.cli.main``), its stdout and
+No ROS: the CLI runs in-process (``drillstring_sim.cli.main.main``), its stdout and
 stderr captured; every error is one line on stderr with exit status 2.
 """
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from drillstring_sim import reproduce
-from drillstring_sim.cli import main
+from drillstring_sim.studies import reproduce
+from drillstring_sim.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]
 

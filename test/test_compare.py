@@ -11,9 +11,9 @@ import pytest
 
 from rosutil import Processes, executable, ros_env, wait_for
 
-from drillstring_pid import compare
-from drillstring_sim import cli
-from drillstring_sim.cases import load_case
+from drillstring_sim.studies import compare
+from drillstring_sim.cli import main as cli
+from drillstring_sim.studies.cases import load_case
 
 #: An external controller written by "a user": PI on the turntable speed, reading the
 #: contract's topics only.  Modes misbehave on purpose for the conformance checks.
@@ -116,7 +116,7 @@ def test_offline_compare_matches_metrics(tmp_path, capsys):
     assert float(rows["softspeed"]["first_breakaway_s"]) == pytest.approx(m["first_breakaway_s"])
     assert float(rows["softspeed"]["energy_j"]) == pytest.approx(m["energy_j"], rel=1e-9)
     # energy = work of the motor = ∫ T_m ω_r dt, within the sampling error of the trapezoid
-    from drillstring_sim.simulation import simulate
+    from drillstring_sim.core.simulation import simulate
     from drillstring_pid.controllers import case_gains, make
 
     r = simulate(case.plant, 40.0, controller=make("softspeed", case_gains(case, "softspeed")), dt=0.01)

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from drillstring_pid import controllers as C
-from drillstring_sim.cases import load_case, parse_set
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.metrics import summarize
-from drillstring_sim.offline import simulate_case
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.simulation import simulate
+from drillstring_sim.studies.cases import load_case, parse_set
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.metrics import summarize
+from drillstring_sim.studies.offline import simulate_case
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.simulation import simulate
 
 NEW = ("stiff-pi", "softspeed", "ztorque")
 

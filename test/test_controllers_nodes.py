@@ -116,8 +116,8 @@ def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
     from std_srvs.srv import Trigger
 
     from drillstring_pid.controllers import ZTorque, ZTorqueGains
-    from drillstring_sim.parameters import PlantParameters
-    from drillstring_sim.simulation import simulate
+    from drillstring_sim.core.parameters import PlantParameters
+    from drillstring_sim.core.simulation import simulate
 
     states = {}
     probe = Probe(lambda t, w_b: states.__setitem__(round(t, 6), w_b), 1000)

@@ -36,10 +36,10 @@ import pytest
 
 from ivp_reference import reference_open_loop, reference_pid
 from drillstring_pid.pid import PID
-from drillstring_sim import metrics
-from drillstring_sim.cases import load_case
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.simulation import simulate
+from drillstring_sim.core import metrics
+from drillstring_sim.studies.cases import load_case
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.simulation import simulate
 
 VELOCITY = 5.0  # rad/s, paper §3.2
 DURATION_VEL = 100.0  # s: 15 stick-slip cycles

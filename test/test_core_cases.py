@@ -6,9 +6,9 @@ import textwrap
 
 import pytest
 
-from drillstring_sim.cases import case_names, config_dir, load_case, parse_set, resolve_path
-from drillstring_sim.errors import ConfigError, ParameterError
-from drillstring_sim.parameters import PlantParameters
+from drillstring_sim.studies.cases import case_names, config_dir, load_case, parse_set, resolve_path
+from drillstring_sim.core.errors import ConfigError, ParameterError
+from drillstring_sim.core.parameters import PlantParameters
 
 
 def write(tmp_path, text, name="case.yaml"):

@@ -9,16 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_sim.cases import load_case
-from drillstring_sim.offline import simulate_case
+from drillstring_sim.studies.cases import load_case
+from drillstring_sim.studies.offline import simulate_case
 
 REPO = Path(__file__).resolve().parents[1]
 HEADER = "t,theta_r,omega_r,theta_b,omega_b,alpha_b,T_m,T_eb,T_fb,stuck"
 
 
 def drillstring(*args, cwd=None):
-    """The CLI from the sources under test (``python -m drillstring_sim.cli``), as a subprocess."""
-    return subprocess.run([sys.executable, "-m", "drillstring_sim.cli", *map(str, args)], cwd=cwd or REPO,
+    """The CLI from the sources under test (``python -m drillstring_sim.cli.main``), as a subprocess."""
+    return subprocess.run([sys.executable, "-m", "drillstring_sim.cli.main", *map(str, args)], cwd=cwd or REPO,
                           capture_output=True, text=True, timeout=120)
 
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_sim.friction import friction_torque, is_stuck, slip_friction
-from drillstring_sim.model import PlantOutputs, driving_torque, holding_torque, make_outputs, outputs
-from drillstring_sim.parameters import PlantParameters
+from drillstring_sim.core.friction import friction_torque, is_stuck, slip_friction
+from drillstring_sim.core.model import PlantOutputs, driving_torque, holding_torque, make_outputs, outputs
+from drillstring_sim.core.parameters import PlantParameters
 
 P = PlantParameters()
 RW = P.R_b * P.W_ob

@@ -8,11 +8,11 @@ import re
 import numpy as np
 import pytest
 
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.integrator import REVERSAL, SLIP, STICK, IntegratorState, Stepper, advance, classify
-from drillstring_sim.model import driving_torque, make_rhs
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.simulation import COLUMNS, simulate
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.integrator import REVERSAL, SLIP, STICK, IntegratorState, Stepper, advance, classify
+from drillstring_sim.core.model import driving_torque, make_rhs
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.simulation import COLUMNS, simulate
 
 P = PlantParameters()
 

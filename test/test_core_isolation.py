@@ -3,10 +3,10 @@
 import subprocess
 import sys
 
-CORE = ["drillstring_sim.parameters", "drillstring_sim.validation", "drillstring_sim.friction",
-        "drillstring_sim.model", "drillstring_sim.integrator", "drillstring_sim.simulation", "drillstring_sim.metrics",
-        "drillstring_sim.cases", "drillstring_sim.offline", "drillstring_sim.plant_settings",
-        "drillstring_sim.sweep_batch", "drillstring_pid.pid", "drillstring_pid.controllers"]
+CORE = ["drillstring_sim.core.parameters", "drillstring_sim.core.validation", "drillstring_sim.core.friction",
+        "drillstring_sim.core.model", "drillstring_sim.core.integrator", "drillstring_sim.core.simulation", "drillstring_sim.core.metrics",
+        "drillstring_sim.studies.cases", "drillstring_sim.studies.offline", "drillstring_sim.core.plant_settings",
+        "drillstring_sim.core.batch", "drillstring_pid.pid", "drillstring_pid.controllers"]
 ROS = ["rclpy", "rosidl_runtime_py", "std_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs", "std_srvs"]
 
 
@@ -15,8 +15,8 @@ def test_core_modules_import_with_ros_blocked():
         "import sys\n"
         f"for name in {ROS!r}: sys.modules[name] = None  # any import of these now fails\n"
         f"for name in {CORE!r}: __import__(name)\n"
-        "from drillstring_sim.offline import simulate_case\n"
-        "from drillstring_sim.cases import load_case\n"
+        "from drillstring_sim.studies.offline import simulate_case\n"
+        "from drillstring_sim.studies.cases import load_case\n"
         "r = simulate_case(load_case('fig12'), 40.0)\n"
         "print(r.omega_b[-1] > 0)\n"
     )

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_sim import metrics
+from drillstring_sim.core import metrics
 
 DT = 0.1
 

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from drillstring_sim.errors import DrillstringError, ParameterError
-from drillstring_sim.parameters import UNITS, PlantParameters, StringGeometry
+from drillstring_sim.core.errors import DrillstringError, ParameterError
+from drillstring_sim.core.parameters import UNITS, PlantParameters, StringGeometry
 
 TABLE_1 = {"J_r": 2122.0, "J_b": 581.0, "k": 654.0, "c": 232.0, "c_r": 325.0, "W_ob": 97347.0,
            "R_b": 0.155, "mu_sb": 0.8, "mu_cb": 0.5, "D_v": 1e-6}

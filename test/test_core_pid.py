@@ -7,8 +7,8 @@ import math
 import pytest
 
 from drillstring_pid.pid import PID, PIDGains
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.model import PlantOutputs
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.model import PlantOutputs
 
 
 def test_defaults_are_eq_22():

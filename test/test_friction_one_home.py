@@ -1,4 +1,4 @@
-"""One home for the friction law (eq. 3): ``drillstring_sim/friction.py``.
+"""One home for the friction law (eq. 3): ``drillstring_sim/core/friction.py``.
 
 * one case at a time (fig12: PID closed loop, torque drive; fig2: velocity
   drive, sustained stick-slip) through every path that evaluates the law:
@@ -22,14 +22,15 @@ import numpy as np
 import pytest
 
 from drillstring_pid import controllers as C
-from drillstring_sim import friction
-from drillstring_sim.cases import load_case, parse_set
-from drillstring_sim.integrator import Stepper
-from drillstring_sim.model import driving_torque, make_outputs, make_phase_accelerations
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.simulation import simulate
-from drillstring_sim.sweep import build_points, parse_axis, run_points
-from drillstring_sim.sweep_batch import METRICS, BatchPlant, run_batch
+from drillstring_sim.core import friction
+from drillstring_sim.studies.cases import load_case, parse_set
+from drillstring_sim.core.integrator import Stepper
+from drillstring_sim.core.model import driving_torque, make_outputs, make_phase_accelerations
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.simulation import simulate
+from drillstring_sim.studies.sweep import build_points, parse_axis, run_points
+from drillstring_sim.core.batch import METRICS, BatchPlant
+from drillstring_sim.studies.sweep import run_batch
 from test_sweep import single  # the sweep's metrics of one simulate() run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -224,11 +225,11 @@ COEFFICIENTS = {"mu_sb", "mu_cb", "gamma", "v_f", "D_v"}
 #: Modules that may name them: the law itself, and the modules that define, validate or report
 #: parameters (strings, e.g. help texts and ROS parameter descriptions, are not counted anywhere).
 ALLOWED = {
-    "drillstring_sim/friction.py": "the friction law",
-    "drillstring_sim/parameters.py": "defines and validates the parameters",
-    "drillstring_sim/validation.py": "parameter validation",
-    "drillstring_sim/plant_settings.py": "plant settings",
-    "drillstring_sim/reproduce.py": "reports the chosen values (report.md, claims)",
+    "drillstring_sim/core/friction.py": "the friction law",
+    "drillstring_sim/core/parameters.py": "defines and validates the parameters",
+    "drillstring_sim/core/validation.py": "parameter validation",
+    "drillstring_sim/core/plant_settings.py": "plant settings",
+    "drillstring_sim/studies/reproduce.py": "reports the chosen values (report.md, claims)",
 }
 PACKAGES = ("drillstring_sim", "drillstring_pid")
 
@@ -257,7 +258,7 @@ def test_the_rule_catches_the_old_inlined_forms():
 
 
 def test_friction_coefficients_have_one_home():
-    files = sorted(f for pkg in PACKAGES for f in (REPO / pkg).glob("*.py"))
+    files = sorted(f for pkg in PACKAGES for f in (REPO / pkg).rglob("*.py"))
     assert len(files) > 20
     offenders = {}
     for f in files:
@@ -267,16 +268,16 @@ def test_friction_coefficients_have_one_home():
         uses = coefficient_uses(f.read_text())
         if uses:
             offenders[rel] = uses
-    assert not offenders, (f"friction coefficients outside drillstring_sim/friction.py: {offenders}; "
+    assert not offenders, (f"friction coefficients outside drillstring_sim/core/friction.py: {offenders}; "
                            "take them from friction.friction_law(p) instead")
     for rel in ALLOWED:
         assert (REPO / rel).is_file(), rel
-    assert coefficient_uses((REPO / "drillstring_sim/friction.py").read_text())
+    assert coefficient_uses((REPO / "drillstring_sim/core/friction.py").read_text())
 
 
-@pytest.mark.parametrize("module", ["model", "integrator", "sweep_batch"])
+@pytest.mark.parametrize("module", ["model", "integrator", "batch"])
 def test_the_paths_take_the_law_from_friction(module):
-    tree = ast.parse((REPO / "drillstring_sim" / f"{module}.py").read_text())
+    tree = ast.parse((REPO / "drillstring_sim" / "core" / f"{module}.py").read_text())
     imported = {a.name for n in ast.walk(tree)
-                if isinstance(n, ast.ImportFrom) and n.module == "drillstring_sim.friction" for a in n.names}
-    assert imported, f"drillstring_sim/{module}.py does not import drillstring_sim.friction"
+                if isinstance(n, ast.ImportFrom) and n.module == "drillstring_sim.core.friction" for a in n.names}
+    assert imported, f"drillstring_sim/core/{module}.py does not import drillstring_sim.core.friction"

@@ -7,8 +7,8 @@ import subprocess
 
 import pytest
 
-from drillstring_sim.cases import load_case
-from drillstring_sim.offline import case_metrics, simulate_case
+from drillstring_sim.studies.cases import load_case
+from drillstring_sim.studies.offline import case_metrics, simulate_case
 from rosutil import executable, process_table, ros_env
 
 
@@ -70,7 +70,7 @@ def test_help_lists_options():
 
 
 def test_record_and_rerun_outputs(tmp_path):
-    from drillstring_sim.bag import read_metadata
+    from drillstring_sim.io.bag import read_metadata
 
     bag, rrd = tmp_path / "bag", tmp_path / "run.rrd"
     proc = drillstring("run", "fig12", "--duration", "5", "--record", str(bag), "--rerun", str(rrd))

@@ -15,8 +15,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from drillstring_sim import interfaces as ifc
-from drillstring_sim.cases import load_case, parse_set
-from drillstring_sim.offline import simulate_case
+from drillstring_sim.studies.cases import load_case, parse_set
+from drillstring_sim.studies.offline import simulate_case
 from rosutil import REPO, Processes, executable, ros_env, wait_for
 
 FIG12 = str(REPO / "config" / "fig12.yaml")
@@ -357,7 +357,7 @@ def test_example_external_controller_drives_the_plant(tmp_path, stamped):
 
 
 def test_nodes_default_to_localhost_discovery(monkeypatch):
-    from drillstring_sim.node_runtime import default_localhost_discovery
+    from drillstring_sim.ros.node_runtime import default_localhost_discovery
 
     for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
         monkeypatch.delenv(key, raising=False)

@@ -3,9 +3,9 @@
 import pytest
 
 from drillstring_pid import controllers
-from drillstring_sim import cases
-from drillstring_sim.errors import ParameterError
-from drillstring_sim.offline import case_metrics, make_controller, simulate_case
+from drillstring_sim.studies import cases
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.studies.offline import case_metrics, make_controller, simulate_case
 
 
 def test_case_controller_names_match_the_controller_registry():

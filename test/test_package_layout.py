@@ -230,6 +230,6 @@ def test_optional_import_detection():
 
 
 def test_fastdds_profile_is_installed_next_to_the_code(install):
-    """node_runtime finds drillstring_sim/fastdds_profile.xml beside itself in the install too."""
-    found = list((install / PACKAGE / "lib").glob("python3*/site-packages/drillstring_sim/fastdds_profile.xml"))
-    assert len(found) == 1 and found[0].read_bytes() == (REPO / "drillstring_sim" / "fastdds_profile.xml").read_bytes()
+    """node_runtime finds drillstring_sim/ros/fastdds_profile.xml beside itself in the install too."""
+    found = list((install / PACKAGE / "lib").glob("python3*/site-packages/drillstring_sim/ros/fastdds_profile.xml"))
+    assert len(found) == 1 and found[0].read_bytes() == (REPO / "drillstring_sim" / "ros" / "fastdds_profile.xml").read_bytes()

@@ -1,7 +1,7 @@
 """The plant's lockstep handshake and pacing in-process: a fake clock and scripted message orders.
 
 A small discrete-event network carries states from a plant loop built on
-:class:`drillstring_sim.plant_loop.Lockstep` (the node's own logic) to scripted controllers and
+:class:`drillstring_sim.ros.plant_loop.Lockstep` (the node's own logic) to scripted controllers and
 their answers back.  Each scenario injects one disturbance and checks that every step applied
 the command its state asked for and that the loop is back at full pace right after.
 """
@@ -13,7 +13,7 @@ import itertools
 
 import pytest
 
-from drillstring_sim.plant_loop import Lockstep, LatestCommand, LoopStatistics, PacingSchedule
+from drillstring_sim.ros.plant_loop import Lockstep, LatestCommand, LoopStatistics, PacingSchedule
 
 LAT = 0.001  # one-way latency [s]
 STEP_COST = 0.0002  # the plant's integration and publication [s]

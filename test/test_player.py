@@ -16,8 +16,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from drillstring_sim import bag as bag_module
-from drillstring_sim.bag import BagReader, BagWriter, Qos
+from drillstring_sim.io import bag as bag_module
+from drillstring_sim.io.bag import BagReader, BagWriter, Qos
 from rosutil import Processes, executable, ros_env, wait_for
 
 pytestmark = pytest.mark.ros

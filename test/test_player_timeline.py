@@ -7,7 +7,7 @@ import threading
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drillstring_sim.player_node import Timeline
+from drillstring_sim.ros.player_node import Timeline
 
 
 class FakeClock:

@@ -15,9 +15,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drillstring_sim.friction import friction_torque
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.simulation import simulate
+from drillstring_sim.core.friction import friction_torque
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.simulation import simulate
 
 
 def _scaled(name, lo, hi):

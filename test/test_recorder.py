@@ -12,8 +12,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from drillstring_sim import bag
-from drillstring_sim.bag import BagReader
+from drillstring_sim.io import bag
+from drillstring_sim.io.bag import BagReader
 from rosutil import Processes, executable, ros_env, wait_for
 
 pytestmark = pytest.mark.ros

@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from drillstring_sim import metrics
-from drillstring_sim.cases import load_case
-from drillstring_sim.offline import simulate_case
+from drillstring_sim.core import metrics
+from drillstring_sim.studies.cases import load_case
+from drillstring_sim.studies.offline import simulate_case
 from rosutil import REPO
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -25,9 +25,9 @@ REPORTED = {"Fig. 3", "Fig. 10", "Fig. 11", "Fig. 15", "Fig. 16"}
 
 
 def cli(*args: str, cwd=REPO):
-    # `python -m drillstring_sim.cli` from the repo root runs these sources (the installed
+    # `python -m drillstring_sim.cli.main` from the repo root runs these sources (the installed
     # `drillstring` script runs the same `main`).
-    return subprocess.run([sys.executable, "-m", "drillstring_sim.cli", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "drillstring_sim.cli.main", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=300)
 
 

@@ -34,8 +34,8 @@ PUBLISHED_TOPICS = (interfaces.JOINT_STATES, interfaces.QUANTITY_TOPICS["alpha_b
 
 def simulated(duration_s: float, dt: float, velocity_rad_s: float = 5.0):
     """Sustained stick-slip: prescribed turntable velocity (the paper's §3.2 case)."""
-    from drillstring_sim.parameters import PlantParameters
-    from drillstring_sim.simulation import simulate
+    from drillstring_sim.core.parameters import PlantParameters
+    from drillstring_sim.core.simulation import simulate
 
     return simulate(PlantParameters(), duration_s, drive_mode="velocity", command=velocity_rad_s, dt=dt)
 
@@ -123,7 +123,7 @@ DURATION, DT, RATE = 14.0, 0.01, 1000.0  # 1401 rows covering two stick-slip cyc
 
 
 def _rows(path, entity):
-    from drillstring_sim.rerun_log import read_rrd
+    from drillstring_sim.io.rerun_log import read_rrd
 
     try:
         return len(read_rrd(path).get(entity, ((), ()))[0])
@@ -133,7 +133,7 @@ def _rows(path, entity):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
-    from drillstring_sim.rerun_log import has_blueprint, is_complete, read_rrd, seconds_to_ns
+    from drillstring_sim.io.rerun_log import has_blueprint, is_complete, read_rrd, seconds_to_ns
 
     out = tmp_path / "live.rrd"
     res = simulated(DURATION, DT)
@@ -192,7 +192,7 @@ def _stream(policy, clock, rate_hz: float, seconds: float) -> list[int]:
 
 
 def test_flush_policy_sends_by_rows_or_by_the_oldest_rows_wait():
-    from drillstring_sim.rerun_bridge import FlushPolicy
+    from drillstring_sim.ros.rerun_bridge import FlushPolicy
 
     clock = FakeClock()
     p = FlushPolicy(max_rows=100, max_wait_s=1.0, clock=clock)
@@ -226,7 +226,7 @@ def test_flush_policy_sends_by_rows_or_by_the_oldest_rows_wait():
 @pytest.mark.parametrize("rate_hz", [10_000.0, 1000.0, 100.0, 10.0, 1.0])
 def test_flush_policy_sends_grow_with_rows_not_wall_time(rate_hz):
     """Sends ≤ rows / max_rows + wall time / max_wait_s: a slow stream is not cut into tiny chunks."""
-    from drillstring_sim.rerun_bridge import FLUSH_PERIOD_FILE_S, FLUSH_ROWS, FlushPolicy
+    from drillstring_sim.ros.rerun_bridge import FLUSH_PERIOD_FILE_S, FLUSH_ROWS, FlushPolicy
 
     clock = FakeClock()
     seconds = 20_000 / rate_hz if rate_hz >= 100 else 200.0
@@ -240,7 +240,7 @@ def test_flush_policy_sends_grow_with_rows_not_wall_time(rate_hz):
 
 
 def test_flush_period_default_is_short_only_for_a_viewer():
-    from drillstring_sim.rerun_bridge import default_flush_period
+    from drillstring_sim.ros.rerun_bridge import default_flush_period
 
     assert default_flush_period(viewer=True) == 1.0
     assert default_flush_period(viewer=False) == 10.0
@@ -252,7 +252,7 @@ def _record_at(tmp_path: Path, name: str, rate_hz: float, sent_before_close: int
     Waits (deadline) until ``sent_before_close`` rows are in the file while the bridge still runs
     (the policy sends as it goes), then SIGINT; returns the closed .rrd.
     """
-    from drillstring_sim.rerun_log import is_complete
+    from drillstring_sim.io.rerun_log import is_complete
 
     out = tmp_path / f"{name}.rrd"
     (tmp_path / name).mkdir()
@@ -272,7 +272,7 @@ def _record_at(tmp_path: Path, name: str, rate_hz: float, sent_before_close: int
 def test_slow_stream_gives_the_same_file_as_a_fast_one(tmp_path):
     """The .rrd grows with the samples, not with wall time: the same rows at a tenth of the pace
     (100 states/s; the old 0.1 s flush sent 10 rows per chunk) are at most twice the bytes."""
-    from drillstring_sim.rerun_log import read_rrd
+    from drillstring_sim.io.rerun_log import read_rrd
 
     n = len(simulated(DURATION, DT).t)  # 1401 states: 1.4 s at RATE, 14 s at RATE / 10
     fast = _record_at(tmp_path, "fast", RATE, sent_before_close=1)
@@ -325,7 +325,7 @@ def _free_port() -> int:
 
 def test_connect_pushes_to_a_running_viewer_server(tmp_path):
     """--connect URL: a headless ``rerun --save`` receiver stands in for a remote viewer."""
-    from drillstring_sim.rerun_log import has_blueprint, read_rrd, seconds_to_ns
+    from drillstring_sim.io.rerun_log import has_blueprint, read_rrd, seconds_to_ns
 
     port = _free_port()
     received = tmp_path / "received.rrd"

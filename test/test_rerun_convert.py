@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rosutil import executable  # noqa: E402
 
 from drillstring_sim import interfaces  # noqa: E402
-from drillstring_sim.rerun_log import has_blueprint, is_complete, read_rrd, seconds_to_ns  # noqa: E402
+from drillstring_sim.io.rerun_log import has_blueprint, is_complete, read_rrd, seconds_to_ns  # noqa: E402
 
 SCALAR_ENTITIES = {
     "omega_r": "velocities/omega_r", "omega_b": "velocities/omega_b", "theta_r": "angles/theta_r",
@@ -27,8 +27,8 @@ SCALAR_ENTITIES = {
 
 @pytest.fixture(scope="module")
 def result():
-    from drillstring_sim.parameters import PlantParameters
-    from drillstring_sim.simulation import simulate
+    from drillstring_sim.core.parameters import PlantParameters
+    from drillstring_sim.core.simulation import simulate
 
     # velocity drive at 5 rad/s: sustained stick-slip, both phases within 14 s
     res = simulate(PlantParameters(), 14.0, drive_mode="velocity", command=5.0, dt=0.005)
@@ -47,7 +47,7 @@ def write_bag(path: Path, res, seed: int = 1) -> None:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Bool, Float64
 
-    from drillstring_sim.bag import BagWriter
+    from drillstring_sim.io.bag import BagWriter
 
     rng = np.random.default_rng(seed)
     topics = [interfaces.JOINT_STATES, interfaces.QUANTITY_TOPICS["alpha_b"], interfaces.QUANTITY_TOPICS["T_eb"],
@@ -100,7 +100,7 @@ def check_simulation_rows(data, res, commands: bool) -> None:
 
 
 def test_convert_bag_sample_for_sample(bag, result, tmp_path):
-    from drillstring_sim.rerun_convert import convert
+    from drillstring_sim.io.rerun_convert import convert
 
     out = tmp_path / "run.rrd"
     info = convert(bag, out)
@@ -111,7 +111,7 @@ def test_convert_bag_sample_for_sample(bag, result, tmp_path):
 
 
 def test_log_simulation_sample_for_sample(result, tmp_path):
-    from drillstring_sim.rerun_log import log_simulation
+    from drillstring_sim.io.rerun_log import log_simulation
 
     out = log_simulation(result, tmp_path / "sim.rrd", batch_rows=1000)  # several batches joined
     assert is_complete(out) and has_blueprint(out)
@@ -171,10 +171,10 @@ REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "fig12"
 
 def test_convert_reference_bag_matches_bag_and_core(tmp_path):
     """The real nodes' fig12 bag: joint_states exactly as recorded; the 10 Hz quantities at their own states."""
-    from drillstring_sim.bag import BagReader
-    from drillstring_sim.model import driving_torque
-    from drillstring_sim.parameters import PlantParameters
-    from drillstring_sim.rerun_convert import convert
+    from drillstring_sim.io.bag import BagReader
+    from drillstring_sim.core.model import driving_torque
+    from drillstring_sim.core.parameters import PlantParameters
+    from drillstring_sim.io.rerun_convert import convert
 
     assert REFERENCE.is_dir(), "reference bag bags/fig12 missing"
     out = tmp_path / "fig12.rrd"

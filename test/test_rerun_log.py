@@ -9,7 +9,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from drillstring_sim import rerun_log  # noqa: E402
+from drillstring_sim.io import rerun_log  # noqa: E402
 
 
 class FakeRecording:

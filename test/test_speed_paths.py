@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from drillstring_pid.pid import PID, PIDGains
-from drillstring_sim.integrator import _rk4, _slip_rk4_torque
-from drillstring_sim.model import make_outputs, make_phase_accelerations, output_columns
-from drillstring_sim.parameters import PlantParameters
-from drillstring_sim.simulation import COLUMNS, simulate
+from drillstring_sim.core.integrator import _rk4, _slip_rk4_torque
+from drillstring_sim.core.model import make_outputs, make_phase_accelerations, output_columns
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.simulation import COLUMNS, simulate
 
 P = PlantParameters()
 

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from drillstring_pid import controllers as C
-from drillstring_sim import cli
-from drillstring_sim.cases import load_case, parse_set
-from drillstring_sim.metrics import summarize
-from drillstring_sim.simulation import simulate
-from drillstring_sim.sweep import build_points, parse_axis, run_points
-from drillstring_sim.sweep_batch import run_batch
+from drillstring_sim.cli import main as cli
+from drillstring_sim.studies.cases import load_case, parse_set
+from drillstring_sim.core.metrics import summarize
+from drillstring_sim.core.simulation import simulate
+from drillstring_sim.studies.sweep import build_points, parse_axis, run_points
+from drillstring_sim.studies.sweep import run_batch
 
 #: Tolerance of batch against single runs.  Event times, breakaway and
 #: settling times and counts are sample times or integers and must agree
@@ -174,7 +174,7 @@ def test_progress_bar_over_processes(tmp_path, capsys):
 
 
 def test_grid_values():
-    from drillstring_sim.sweep import parse_values
+    from drillstring_sim.studies.sweep import parse_values
 
     assert parse_values("5e4,1e5,2.5E5", "W_ob") == [50000.0, 100000.0, 250000.0]  # YAML 1.1 reads 1e5 as text
     assert parse_values("0:1:3", "x") == [0.0, 0.5, 1.0]

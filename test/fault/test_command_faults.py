@@ -10,7 +10,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64
 
 from drillstring_sim import interfaces as ifc
-from drillstring_sim.bag import BagReader
+from drillstring_sim.io.bag import BagReader
 from fault.test_node_faults import _bag_states
 from rosutil import Processes, executable, wait_for
 from test_nodes import Listener, node_env, plant_argv

@@ -59,8 +59,8 @@ def test_sigint_stops_everything_and_prints_a_summary(tmp_path):
     for pid in kids.values():
         assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
     # the bag and the Rerun recording are finished, not left for repair
-    from drillstring_sim.bag import read_metadata
-    from drillstring_sim.rerun_log import is_complete, read_rrd
+    from drillstring_sim.io.bag import read_metadata
+    from drillstring_sim.io.rerun_log import is_complete, read_rrd
 
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in read_metadata(bag_dir)["topics_with_message_count"]}
     assert counts["/drillstring/joint_states"] >= 100, counts
@@ -89,7 +89,7 @@ def test_plant_killed_stops_the_run_names_it_and_keeps_the_bag(tmp_path):
     for pid in kids.values():  # the others were stopped, not left running
         assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
     # the recorder was stopped properly: a finished bag with the states before the kill
-    from drillstring_sim.bag import read_metadata
+    from drillstring_sim.io.bag import read_metadata
 
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in read_metadata(bag_dir)["topics_with_message_count"]}
     assert counts["/drillstring/joint_states"] >= 100, counts
@@ -177,7 +177,7 @@ def assert_files_finished(bag: Path, rrd: Path) -> None:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from drillstring_sim.rerun_log import is_complete, read_rrd
+    from drillstring_sim.io.rerun_log import is_complete, read_rrd
 
     assert (bag / "metadata.yaml").exists(), sorted(p.name for p in bag.iterdir())
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:

@@ -13,8 +13,8 @@ import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from drillstring_sim import bag
-from drillstring_sim.bag import BagReader
+from drillstring_sim.io import bag
+from drillstring_sim.io.bag import BagReader
 from rosutil import Processes, executable, ros_env, wait_for
 from test_recorder import PUBLISHER
 from test_rerun_bridge import _rows, simulated, start_publisher
@@ -47,7 +47,7 @@ def test_recorder_sigkill_leaves_everything_older_than_one_second_recoverable(tm
 
 
 def test_killed_bridge_leaves_readable_prefix(tmp_path):
-    from drillstring_sim.rerun_log import is_complete, read_rrd, seconds_to_ns
+    from drillstring_sim.io.rerun_log import is_complete, read_rrd, seconds_to_ns
 
     out = tmp_path / "killed.rrd"
     duration, dt, rate = 20.0, 0.01, 200.0  # 10 s of publishing; the bridge is killed midway

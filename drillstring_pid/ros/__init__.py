@@ -1,0 +1,1 @@
+"""The controller nodes: one executable per controller of the registry."""

@@ -1,0 +1,1 @@
+"""The ``drillstring`` command and the argument parsing every executable shares."""

@@ -1,0 +1,644 @@
+"""``drillstring run CASE|FILE``: plant, controller (recorder, Rerun bridge) as ROS 2 processes.
+
+The same executables ``ros2 launch drillstring drillstring.launch.py`` starts,
+each a separate process with the case file as ``--params-file`` and the
+``--set`` overrides as ``-p NAME:=VALUE``.  The launcher itself is a passive
+subscriber of ``joint_states``: it shows progress and at the end prints the
+metrics of :func:`drillstring_sim.core.metrics.summarize` computed from what it
+heard.
+
+Sequence: recorder and bridge first, then the plant (started paused, with
+``pause_at_s`` = the duration) and the controller; once every process is
+connected the plant is resumed, so a recording starts with the first state.
+At the end the plant and controller are stopped, then the recorder and the
+bridge finish their files (SIGINT, then SIGTERM, then SIGKILL).  SIGINT, SIGTERM and SIGHUP (a closing
+terminal) to the launcher all end a run that way, with the summary.  Should the launcher die without
+stopping them (SIGKILL, a crash), every child gets SIGTERM from the kernel (its parent-death signal,
+:mod:`drillstring_sim.ros.supervision`) and stops by itself, the recorder and the bridge finishing their files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from drillstring_sim import interfaces as ifc
+from drillstring_sim.studies.cases import CONTROLLERS as CASE_CONTROLLERS
+from drillstring_sim.studies.cases import case_names, load_case, parse_set
+from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
+from drillstring_sim.ros.node_runtime import STOP_SIGNALS  # each stops the run as Ctrl-C does
+
+CLOCKS = ("lockstep", "realtime")
+STOP_TIMEOUT_S = 8.0  # per signal when stopping a child (the nodes wait up to 4 s for acknowledgements)
+WRITER_STOP_TIMEOUT_S = 20.0  # recorder / bridge: time to finish their files per signal
+CONNECT_TIMEOUT_S = 30.0
+LOCKSTEP_RECORD_TIMEOUT_S = 3.0  # command_timeout_s in lockstep while recording (unless --set)
+STALL_TIMEOUT_S = 30.0  # no new state for this long: give up
+
+
+class RunError(DrillstringError):
+    """A run could not start or a process failed (exit status 1)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from drillstring_sim.cli.args import ArgumentParser, number
+
+    ap = ArgumentParser(
+        prog="drillstring run",
+        description="Run one case as ROS 2 processes: plant_node and (with --controller pid) pid_node, "
+                    "optionally recorder and rerun_bridge. Shows progress and prints the stick-slip metrics "
+                    "of what it heard on /drillstring/joint_states.",
+        epilog="Cases: " + ", ".join(case_names()) + ". Example: drillstring run fig12 --record out/fig12_bag "
+               "--rerun out/fig12.rrd. Discovery is localhost-only and the domain id is chosen per run unless "
+               "ROS_DOMAIN_ID / ROS_AUTOMATIC_DISCOVERY_RANGE are set; an external controller must use the "
+               "same values (see docs/interfaces.md).")
+    ap.add_argument("case", metavar="CASE|FILE.yaml", help="case name from config/ or a ROS parameter file")
+    ap.add_argument("--clock", choices=CLOCKS, default=None,
+                    help="lockstep: deterministic, as fast as the loop allows; realtime: paced by the wall "
+                         "clock (default: the case's clock_mode if it sets one, else lockstep)")
+    ap.add_argument("--duration", type=number("seconds"), metavar="S",
+                    help="simulated seconds (default: the case's duration_s)")
+    ap.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                    help="override a parameter, e.g. K_i=30, rate_hz=1000, W_ob=90000, pid.K_p=10; also the "
+                         "node parameters of plant_node/pid_node --help, e.g. realtime_priority=50 (plant), "
+                         "pid.realtime_priority=50")
+    ap.add_argument("--controller", choices=CASE_CONTROLLERS, default=None,
+                    help="pid: start pid_node; softspeed, ztorque, stiff-pi: start that controller node of "
+                         "drillstring_pid (docs/controllers.md; gains from the case's section or their "
+                         "defaults); none: open loop (or an external controller that you start; then add "
+                         "--set expect_controller=true). Default: the case's controller")
+    ap.add_argument("--record", metavar="DIR", help="record every /drillstring topic, /clock and /diagnostics "
+                                                    "to a rosbag2 MCAP bag directory (must not exist)")
+    ap.add_argument("--rerun", metavar="FILE.rrd", help="write a Rerun recording of the run")
+    ap.add_argument("--allow-incomplete", action="store_true",
+                    help="with --record: exit 0 even when the bag does not hold every message the plant and "
+                         "the controller published (the per-topic table is printed either way)")
+    ap.add_argument("-v", "--verbose", action="store_true", help="show every log line of the nodes "
+                                                                 "(default: warnings and errors)")
+    return ap
+
+
+def _ros_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else (".inf" if value > 0 else "-.inf" if value < 0 else ".nan")
+    return str(value)
+
+
+def find_executable(name: str) -> str | None:
+    beside = Path(sys.executable).parent / name
+    if beside.exists():
+        return str(beside)
+    return shutil.which(name)
+
+
+def run_environment(base: dict[str, str] | None = None) -> dict[str, str]:
+    """The children's environment: localhost discovery and a per-run domain id unless the user set them."""
+    env = dict(os.environ if base is None else base)
+    if "ROS_DOMAIN_ID" not in env:
+        env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() % 100))
+    if "ROS_AUTOMATIC_DISCOVERY_RANGE" not in env and "ROS_LOCALHOST_ONLY" not in env:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from drillstring_sim.ros.node_runtime import default_fastdds_profile
+
+    default_fastdds_profile(env)  # also for an external controller: the short lease
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    return env
+
+
+class Child:
+    """One node process; its output is read by a thread (echoed per the verbosity, tail kept).
+
+    Started in its own session (a Ctrl-C or hang-up of the terminal reaches the launcher only, which
+    stops the children in order) with the parent-death signal (:mod:`drillstring_sim.ros.supervision`): if
+    the launcher dies without stopping it (SIGKILL, a crash), the child gets SIGTERM and stops itself.
+    Start children from the main thread (the signal follows the thread that started the child).
+    """
+
+    def __init__(self, name: str, argv: list[str], env: dict[str, str], verbose: bool, stop_timeout: float):
+        self.name = name
+        self.argv = argv
+        self.stop_timeout = stop_timeout
+        self.tail: collections.deque[str] = collections.deque(maxlen=20)
+        self.expected_exit = False
+        from drillstring_sim.ros.supervision import popen
+
+        self.proc = popen(argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, start_new_session=True, text=True,
+                          errors="replace", bufsize=1)
+        self.verbose = verbose
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            line = line.rstrip("\n")
+            self.tail.append(line)
+            if self.verbose or "[WARN]" in line or "[ERROR]" in line or "[FATAL]" in line or "error" in line:
+                _echo(f"[{self.name}] {line}")
+
+    def poll(self):
+        return self.proc.poll()
+
+    def how(self) -> str:
+        code = self.proc.returncode
+        if code is None:
+            return "is running"
+        if code < 0:
+            try:
+                return f"was killed by {signal.Signals(-code).name}"
+            except ValueError:
+                return f"was killed by signal {-code}"
+        return f"exited with status {code}"
+
+    def last_error(self) -> str:
+        for line in reversed(self.tail):
+            if "[ERROR]" in line or "[FATAL]" in line or "error:" in line.lower():
+                return line.strip()
+        return ""
+
+    def stop(self) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
+        self.expected_exit = True
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.proc.poll() is not None:
+                break
+            try:
+                self.proc.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(timeout=self.stop_timeout)
+            except subprocess.TimeoutExpired:
+                _echo(f"drillstring run: {self.name} did not stop on {sig.name}")
+        code = self.proc.wait()
+        self.thread.join(timeout=2.0)
+        return code
+
+
+def stop_children(children: list[Child]) -> dict[str, int]:
+    """Stop ``children`` in parallel (each SIGINT, SIGTERM, SIGKILL as needed); name -> exit code."""
+    codes: dict[str, int] = {}
+    threads = [threading.Thread(target=lambda c=c: codes.__setitem__(c.name, c.stop())) for c in children]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return codes
+
+
+def _echo(text: str) -> None:
+    """A line on stderr that never fails: after a terminal hang-up (EIO) the children are still drained
+    (a reader thread that died would leave a child blocked on a full pipe) and stopped in order."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
+class Monitor:
+    """The launcher's own passive node: hears joint_states and /diagnostics."""
+
+    def __init__(self, env: dict[str, str]):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.node import Node
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        from drillstring_sim.ros.node_runtime import PROFILE_VARIABLES, make_executor
+
+        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+        for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", *PROFILE_VARIABLES):
+            if key in env:
+                os.environ[key] = env[key]
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
+        self.node = Node("run_monitor", namespace=ifc.NAMESPACE, context=self.context)
+        # keep-all: if this monitor falls behind, the lockstep plant waits for it (no state is lost)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        self.rows: dict[int, tuple] = {}
+        self.last: tuple | None = None
+        self.last_wall = time.monotonic()
+        self.diagnostics: dict[str, str] = {}
+        self.diag_message = ""
+        self.names: tuple[str, ...] = ()
+        self.index = (0, 1)
+        self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_state, qos)
+        self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, 10)
+        from std_srvs.srv import Trigger
+
+        # clients exist before the executor spins (the events executor takes entities created up front)
+        self.clients = {f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/{name}":
+                        self.node.create_client(Trigger, f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/{name}")
+                        for name in ("resume", "pause")}
+        self.executor = make_executor(self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            while not self._stop.is_set() and self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+
+    def _on_state(self, m) -> None:
+        if tuple(m.name) != self.names:
+            try:
+                self.index = (list(m.name).index(ifc.JOINT_NAMES[0]), list(m.name).index(ifc.JOINT_NAMES[1]))
+                self.names = tuple(m.name)
+            except ValueError:
+                return
+        r, b = self.index
+        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        row = (ns * 1e-9, m.position[r], m.velocity[r], m.position[b], m.velocity[b], m.effort[r], m.effort[b])
+        self.rows[ns] = row  # a re-published stamp (lockstep handshake) keeps the last
+        self.last = row
+        self.last_wall = time.monotonic()
+
+    def _on_diag(self, m) -> None:
+        for s in m.status:
+            if s.name == f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}":
+                self.diagnostics = {kv.key: kv.value for kv in s.values}
+                self.diag_message = s.message
+
+    def missing_subscriptions(self, need: dict[str, tuple[str, ...]]) -> list[tuple[str, str]]:
+        """(node, topic) pairs of ``need`` (node name -> topics) not yet in the ROS graph."""
+        missing = []
+        for node, topics in need.items():
+            for topic in topics:
+                names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+                if node not in names:
+                    missing.append((node, topic))
+        return missing
+
+    def count_subscribers(self, topic: str) -> int:
+        return self.node.count_subscribers(topic)
+
+    def count_publishers(self, topic: str) -> int:
+        return self.node.count_publishers(topic)
+
+    def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
+        from std_srvs.srv import Trigger
+
+        client = self.clients[service]
+        if True:
+            deadline = time.monotonic() + timeout
+            while not client.service_is_ready():
+                if time.monotonic() > deadline:
+                    return False, f"service {service} not available"
+                time.sleep(0.02)
+            future = client.call_async(Trigger.Request())
+            while not future.done():
+                if time.monotonic() > deadline:
+                    return False, f"no answer from {service}"
+                time.sleep(0.01)
+            res = future.result()
+            return res.success, res.message
+
+    def arrays(self):
+        import numpy as np
+
+        rows = [self.rows[k] for k in sorted(self.rows)]
+        return np.array(rows, dtype=float).reshape(-1, 7)
+
+    def close(self) -> None:
+        self._stop.set()
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def controller_nodes() -> tuple[str, ...]:
+    """Node names (= child names) of the controllers ``drillstring run`` can start."""
+    from drillstring_pid.controllers import CONTROLLERS
+
+    return tuple(section for _, _, section in CONTROLLERS.values())
+
+
+def expected_subscriptions(children: list[str]) -> dict[str, tuple[str, ...]]:
+    """Node name -> topics it must have subscribed before the plant starts (so nothing is missed)."""
+    need = {"run_monitor": (ifc.JOINT_STATES,)}
+    controllers = [c for c in children if c in controller_nodes()]
+    with_pid = bool(controllers)
+    for name in controllers:
+        need[name] = (ifc.JOINT_STATES,)
+    if "recorder" in children:
+        need["recorder"] = (ifc.JOINT_STATES, ifc.STUCK, ifc.CLOCK, *ifc.QUANTITY_TOPICS.values(),
+                            *((ifc.JOINT_COMMAND,) if with_pid else ()))
+    if "rerun_bridge" in children:
+        need["rerun_bridge"] = (ifc.JOINT_STATES, *((ifc.JOINT_COMMAND,) if with_pid else ()))
+    return need
+
+
+def _check_writer(name: str, module: str, flag: str) -> str:
+    import importlib.util
+
+    exe = find_executable(name)
+    if exe is None or importlib.util.find_spec(module) is None:
+        raise RunError(f"{flag}: the {name} executable is not available in this installation "
+                       f"(run `make setup`)")
+    return exe
+
+
+def plan(args) -> dict:
+    """Validate everything before anything starts; returns the process plan."""
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ParameterError(f"--duration {args.duration!r}: must be a number > 0 s")
+    node_only_names = _plant_node_only()
+    items = [f"plant.{item}" if item.partition("=")[0].strip() in node_only_names else item for item in args.set]
+    overrides = parse_set(items)
+    unknown = sorted(set(overrides) - {"plant", "pid", "run"})
+    if unknown:
+        raise ParameterError(f"--set {unknown[0]}.*: unknown section (plant, pid or run)")
+    node_only = {k: overrides.get("plant", {}).pop(k) for k in list(overrides.get("plant", {}))
+                 if k in node_only_names}
+    from drillstring_sim.ros.plant_node import validate_node_parameters
+
+    validate_node_parameters(node_only)
+    from drillstring_pid.ros.controller_node import NODE_PARAMETERS as CONTROLLER_NODE_PARAMETERS
+    from drillstring_pid.ros.controller_node import check_node_parameters
+
+    pid_node_only = check_node_parameters({k: overrides.get("pid", {}).pop(k) for k in list(overrides.get("pid", {}))
+                                           if k in CONTROLLER_NODE_PARAMETERS})
+    case = load_case(args.case, overrides)
+    clock = args.clock or case.section("plant").get("clock_mode") or "lockstep"
+    controller = args.controller or case.controller
+    duration = float(args.duration if args.duration is not None else case.duration_s)
+    if args.record and os.path.exists(args.record):
+        raise ConfigError(f"--record {args.record!r}: already exists (choose a new directory)")
+    if args.record and not os.path.isdir(os.path.dirname(os.path.abspath(args.record))):
+        raise ConfigError(f"--record {args.record!r}: directory {os.path.dirname(args.record) or '.'!r} does not exist")
+    if args.rerun and not args.rerun.endswith(".rrd"):
+        raise ParameterError(f"--rerun {args.rerun!r}: expected a FILE.rrd path")
+    if args.rerun and os.path.exists(args.rerun):
+        raise ConfigError(f"--rerun {args.rerun!r}: already exists (choose a new file)")
+    if args.rerun and not os.path.isdir(os.path.dirname(os.path.abspath(args.rerun))):
+        raise ConfigError(f"--rerun {args.rerun!r}: directory {os.path.dirname(args.rerun) or '.'!r} does not exist")
+    plant_exe = find_executable("plant_node")
+    if plant_exe is None:
+        raise RunError("plant_node executable not found (run `make setup`)")
+    import atexit
+    import tempfile
+
+    run_tmp = Path(tempfile.mkdtemp(prefix="drillstring-run-"))
+    atexit.register(shutil.rmtree, run_tmp, True)
+    stats_files = []  # what plant and controller published, per topic: checked against the bag at the end
+
+    def stats_file(node: str) -> str:
+        stats_files.append(str(run_tmp / f"{node}.json"))
+        return stats_files[-1]
+
+    plant_params = {**overrides.get("plant", {}), **node_only, "clock_mode": clock, "start_paused": True,
+                    "pause_at_s": duration, "stats_file": stats_file("plant")}
+    if args.record or args.rerun:
+        # the first state waits until the recorder (and the bridge) matched every stream
+        plant_params.setdefault("wait_for_subscribers", 1)
+    plant_params.setdefault("expect_controller", controller != "none")
+    if clock == "lockstep" and (args.record or args.rerun) and "command_timeout_s" not in overrides.get("plant", {}):
+        # a recorder or bridge that falls behind holds the keep-all joint_states back for a moment on a
+        # loaded machine: do not take that for a dead controller
+        plant_params["command_timeout_s"] = max(case.settings.command_timeout_s, LOCKSTEP_RECORD_TIMEOUT_S)
+    procs = []
+    if args.record:
+        procs.append(("recorder", [_check_writer("recorder", "drillstring_sim.ros.recorder_node", "--record"),
+                                   "-o", args.record], True))
+    if args.rerun:
+        procs.append(("rerun_bridge", [_check_writer("rerun_bridge", "drillstring_sim.ros.rerun_bridge", "--rerun"),
+                                       "--save", args.rerun], True))
+    procs.append(("plant", _node_argv(plant_exe, case.path, plant_params), False))
+    if controller == "pid":
+        pid_exe = find_executable("pid_node")
+        if pid_exe is None:
+            raise RunError("pid_node executable not found (run `make setup`)")
+        pid_params = {**overrides.get("pid", {}), **pid_node_only, "stats_file": stats_file("pid")}
+        if "command_timeout_s" in plant_params:  # recording in lockstep: the same patience for stalls
+            pid_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
+        procs.append(("pid", _node_argv(pid_exe, case.path, pid_params), False))
+    elif controller != "none":
+        # the other controllers of drillstring_pid: their section written as drillstring compare does
+        from drillstring_sim.studies.compare import EXECUTABLES, write_params
+        from drillstring_pid.controllers import CONTROLLERS
+
+        exe = find_executable(EXECUTABLES[controller])
+        if exe is None:
+            raise RunError(f"{EXECUTABLES[controller]} executable not found (run `make setup`)")
+        params_file = run_tmp / "params.yaml"
+        write_params(case, params_file, duration, [controller])
+        # state_timeout_s, realtime_priority...: the same node parameters
+        ctrl_params = {**pid_node_only, "stats_file": stats_file(controller)}
+        if "command_timeout_s" in plant_params:
+            ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
+        procs.append((CONTROLLERS[controller][2], _node_argv(exe, params_file, ctrl_params), False))
+    return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs,
+            "stats_files": stats_files}
+
+
+def verify_bag(bag_dir: str, stats_files: list[str]) -> tuple[bool, str]:
+    """The bag against what plant and controller published (their stats files), topic by topic."""
+    from drillstring_sim.io.bag_verify import verify
+
+    present = [f for f in stats_files if os.path.exists(f)]
+    if len(present) < len(stats_files):
+        gone = ", ".join(Path(f).stem for f in stats_files if f not in present)
+        return False, f"bag not verified: {gone} wrote no statistics (killed?)"
+    try:
+        return verify(bag_dir, present)
+    except DrillstringError as exc:
+        return False, f"bag not verified: {exc}"
+
+
+def _plant_node_only() -> set[str]:
+    from drillstring_sim.ros.plant_node import NODE_PARAMETERS
+
+    return set(NODE_PARAMETERS)
+
+
+def _node_argv(exe: str, params_file: Path, params: dict) -> list[str]:
+    argv = [exe, "--ros-args", "--params-file", str(params_file)]
+    for name, value in params.items():
+        argv += ["-p", f"{name}:={_ros_value(value)}"]
+    return argv
+
+
+def start_plant(monitor: "Monitor", attempts: int = 3, timeout_s: float = 10.0) -> None:
+    """Resume the paused plant. Under load the plant's answer can be lost (the middleware had not matched
+    this client's response reader yet: the plant logs 'failed to send response'); the call is idempotent,
+    so it is repeated, and a plant whose states already flow has started whatever its answer said."""
+    message = ""
+    for _ in range(attempts):
+        ok, message = monitor.call_trigger(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", timeout_s)
+        if ok or monitor.last is not None or monitor.diagnostics.get("paused") == "false":
+            return
+    raise RunError(f"could not start the plant: {message}")
+
+
+def _waits(d: dict) -> str:
+    """The progress line's note of why the loop waited in the plant's last diagnostics window."""
+    resends, acks = int(d.get("window_resends", 0) or 0), float(d.get("window_ack_wait_s", 0) or 0)
+    parts = ([f"{resends} re-sends"] if resends else []) + ([f"{acks:.1f} s waiting for the recorder"]
+                                                             if acks >= 0.1 else [])
+    return f"   ({', '.join(parts)})" if parts else ""
+
+
+def _summary(monitor: Monitor, case, duration: float, wall: float) -> str:
+    from drillstring_sim.cli.simulate import format_metrics
+    from drillstring_sim.core.metrics import summarize
+
+    data = monitor.arrays()
+    lines = []
+    if len(data) < 2:
+        return "  no states heard on " + ifc.JOINT_STATES
+    t, th_r, w_r, th_b, w_b = data[:, 0], data[:, 1], data[:, 2], data[:, 3], data[:, 4]
+    period = case.settings.period_s
+    expected = int(round(min(t[-1], duration) / period)) + 1
+    lines.append(f"  heard {len(data)} states on {ifc.JOINT_STATES}, t = {t[0]:.6g} .. {t[-1]:.6g} s "
+                 f"({expected - min(expected, len(data))} missing) in {wall:.1f} s wall "
+                 f"(real-time factor {t[-1] / wall if wall > 0 else 0:.2f})")
+    setpoint = case.pid.setpoint_rad_s if case.controller != "none" else None
+    metrics = summarize(t, w_r, w_b, th_b - th_r, w_b - w_r, w_b == 0.0, setpoint_rad_s=setpoint)
+    lines.append(format_metrics(metrics))
+    d = monitor.diagnostics
+    if d:
+        keys = ("late_steps", "step_jitter_p99_ms", "rejected_commands", "clamped_commands", "commands_stale",
+                "command_round_trip_p50_ms", "command_round_trip_p99_ms", "states_resent", "late_answers",
+                "ack_wait_s", "ignored_commands_repeat", "ignored_commands_stale", "ignored_commands_future",
+                "ignored_commands_unpaired")
+        lines.append("  plant diagnostics: " + ", ".join(f"{k}={d[k]}" for k in keys if k in d))
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    p = plan(args)
+    case, duration, clock = p["case"], p["duration"], p["clock"]
+    env = run_environment()
+    print(f"drillstring run {case.name}: {clock}, controller {p['controller']}, {duration:g} s simulated at "
+          f"{case.settings.rate_hz:g} Hz (ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']})", flush=True)
+    interrupted = 0  # the stop signal received (Ctrl-C; SIGTERM; SIGHUP: the terminal closed)
+
+    def on_signal(signum, frame):
+        nonlocal interrupted
+        interrupted = interrupted or signum
+
+    old_signals = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
+    monitor = Monitor(env)
+    children: list[Child] = []
+    failures: list[str] = []
+    monitor_ok = True
+    t_wall0 = time.monotonic()
+    try:
+        for name, child_argv, writer in p["procs"]:
+            children.append(Child(name, child_argv, env, args.verbose,
+                                  WRITER_STOP_TIMEOUT_S if writer else STOP_TIMEOUT_S))
+        by_name = {c.name: c for c in children}
+        plant = by_name["plant"]
+        # connect: every process subscribed to what it needs, then resume the plant
+        need = expected_subscriptions([c.name for c in children])
+        deadline = time.monotonic() + CONNECT_TIMEOUT_S
+        while True:
+            dead = [c for c in children if c.poll() is not None]
+            if dead:
+                c = dead[0]
+                msg = c.last_error()
+                raise RunError(f"{c.name} {c.how()} at start" + (f": {msg}" if msg else ""))
+            if interrupted:
+                raise KeyboardInterrupt
+            missing = monitor.missing_subscriptions(need)
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise RunError(f"processes did not connect within {CONNECT_TIMEOUT_S:g} s "
+                               f"({missing[0][0]} has not subscribed {missing[0][1]})")
+            time.sleep(0.05)
+        time.sleep(0.3)  # let the last matches complete
+        start_plant(monitor)
+        t_wall0 = time.monotonic()
+        tty = sys.stderr.isatty()
+        next_progress = t_wall0 + 1.0
+        reported: set[str] = set()
+        while not interrupted:
+            last = monitor.last
+            if last is not None and last[0] >= duration - 1e-9:
+                break
+            for c in children:
+                if c.poll() is not None and c.name not in reported:
+                    reported.add(c.name)
+                    msg = c.last_error()
+                    failures.append(f"{c.name} {c.how()}")
+                    print(f"drillstring run: {c.name} {c.how()} at t={last[0] if last else 0:.3f} s"
+                          + (f" ({msg})" if msg else "") + ("; stopping" if c is plant else "; the others go on"),
+                          file=sys.stderr, flush=True)
+            if plant.name in reported:
+                break
+            now = time.monotonic()
+            if now - monitor.last_wall > STALL_TIMEOUT_S:
+                failures.append(f"no state from the plant for {STALL_TIMEOUT_S:g} s")
+                print(f"drillstring run: no state from the plant for {STALL_TIMEOUT_S:g} s "
+                      f"({monitor.diag_message or 'no diagnostics'}); stopping", file=sys.stderr)
+                break
+            if now >= next_progress and last is not None:
+                next_progress = now + (0.5 if tty else 5.0)
+                rtf = last[0] / (now - t_wall0) if now > t_wall0 else 0.0
+                text = (f"t = {last[0]:8.2f} / {duration:g} s   omega_r = {last[2]:7.3f}   omega_b = {last[4]:7.3f} "
+                        f"rad/s   T_m = {last[5]:9.1f} N*m   x{rtf:.1f} real time" + _waits(monitor.diagnostics))
+                print(("\r" + text) if tty else text, end="" if tty else "\n", file=sys.stderr, flush=True)
+            time.sleep(0.05)
+        if sys.stderr.isatty():
+            print(file=sys.stderr)
+    except KeyboardInterrupt:
+        interrupted = interrupted or signal.SIGINT
+    except BaseException:
+        monitor_ok = False
+        raise
+    finally:
+        wall = time.monotonic() - t_wall0
+        # plant and controller first (no new data), then the writers finish their files; each group at once
+        first = ("plant", *controller_nodes())
+        for group in ([c for c in children if c.name in first], [c for c in children if c.name not in first]):
+            died_before = {c.name: c.poll() is not None and not c.expected_exit for c in group}
+            codes = stop_children(group)
+            failures += [f"{c.name} exited with status {codes[c.name]} when stopped" for c in group
+                         if not died_before[c.name] and c.name in ("recorder", "rerun_bridge") and codes[c.name] != 0]
+        for s, handler in old_signals.items():
+            signal.signal(s, handler)
+        if not monitor_ok:
+            monitor.close()
+    try:
+        print(f"summary ({case.name}, {clock}):")
+        print(_summary(monitor, case, duration, wall))
+        if args.record:
+            print(f"  bag: {args.record}")
+            complete, report = verify_bag(args.record, p["stats_files"])
+            print("  " + report.replace("\n", "\n  "))
+            if not complete and not args.allow_incomplete:
+                failures.append("the bag does not hold every message published (see the table; "
+                                "--allow-incomplete to accept)")
+        if args.rerun:
+            print(f"  rerun recording: {args.rerun}")
+    finally:
+        monitor.close()
+    if interrupted:
+        print("drillstring run: interrupted; all processes stopped", file=sys.stderr)
+        return 128 + int(interrupted)  # 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP)
+    if failures:
+        print("drillstring run: error: " + "; ".join(failures), file=sys.stderr)
+        return 1
+    return 0

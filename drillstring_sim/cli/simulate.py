@@ -1,0 +1,67 @@
+"""``drillstring simulate CASE|FILE.yaml``: one offline run on the core, its metrics printed."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from drillstring_sim.studies.cases import case_names, load_case, parse_set
+from drillstring_sim.cli.args import ArgumentParser, number, output_file
+from drillstring_sim.core.errors import ParameterError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = ArgumentParser(
+        prog="drillstring simulate",
+        description="Simulate one case offline (plain numpy core, no ROS) and print its stick-slip metrics.",
+        epilog="Cases: " + ", ".join(case_names()) + ". Example: drillstring simulate fig12 --set K_i=30 "
+               "--csv fig12.csv --plot fig12.png",
+    )
+    ap.add_argument("case", metavar="CASE|FILE.yaml", help="case name from config/ or a ROS parameter file")
+    ap.add_argument("--duration", type=number("seconds"), metavar="S",
+                    help="simulated seconds (default: the case's duration_s)")
+    ap.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                    help="override a parameter, e.g. K_i=30, mu_sb=0.7, drive_mode=velocity, pid.K_p=10")
+    ap.add_argument("--csv", type=output_file, metavar="OUT.csv",
+                    help="write t,theta_r,omega_r,theta_b,omega_b,alpha_b,T_m,T_eb,T_fb,stuck")
+    ap.add_argument("--plot", type=output_file, metavar="OUT.png",
+                    help="write a PNG of velocities, torques and the phase plane")
+    return ap
+
+
+def format_metrics(metrics: dict) -> str:
+    width = max(map(len, metrics))
+    lines = []
+    for key, value in metrics.items():
+        if value is None:
+            text = "-"
+        elif isinstance(value, float) and math.isfinite(value):
+            text = f"{value:.4g}"
+        else:
+            text = str(value)
+        lines.append(f"  {key:<{width}}  {text}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> int:
+    from drillstring_sim.studies.offline import case_metrics, simulate_case
+
+    args = build_parser().parse_args(argv)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ParameterError(f"--duration {args.duration!r}: must be a number > 0 s")
+    case = load_case(args.case, parse_set(args.set))
+    result = simulate_case(case, args.duration)
+    print(f"case {case.name}: {case.description}")
+    print(f"  drive {case.settings.drive_mode} "
+          f"{case.settings.open_loop_command if case.controller == 'none' else case.controller}, "
+          f"{result.t[-1]:.6g} s at {case.settings.rate_hz:g} Hz, {len(result.events)} phase events")
+    print(format_metrics(case_metrics(case, result)))
+    if args.csv:
+        result.to_csv(args.csv)
+        print(f"wrote {args.csv}")
+    if args.plot:
+        from drillstring_sim.io.plots import plot_overview
+
+        plot_overview(result, args.plot, title=f"{case.name}: {case.description}")
+        print(f"wrote {args.plot}")
+    return 0

@@ -1,0 +1,1 @@
+"""The numerical core: parameters, friction law, model, integrators, batch path, metrics.  No ROS, no controllers."""

@@ -1,0 +1,220 @@
+"""Physical parameters of the 2-DOF torsional drill-string model (paper Table 1).
+
+Names follow the paper's symbols. Units are SI throughout:
+
+=========  ==========================================  ===========
+name       meaning                                      unit
+=========  ==========================================  ===========
+J_r        turntable (top-drive) moment of inertia      kg·m²
+J_b        BHA moment of inertia                        kg·m²
+k          equivalent torsional stiffness of the string N·m/rad
+c          equivalent torsional damping of the string   N·m·s/rad
+c_r        drilling-fluid viscous damping at turntable  N·m·s/rad
+c_b        drilling-fluid viscous damping at the BHA    N·m·s/rad
+W_ob       weight on bit                                N
+R_b        bit radius                                   m
+mu_sb      static friction coefficient                  1
+mu_cb      Coulomb (dynamic) friction coefficient       1
+D_v        zero-velocity band of the Karnopp model      rad/s
+gamma      Stribeck decay constant                      1
+v_f        Stribeck reference velocity                  rad/s
+=========  ==========================================  ===========
+
+``c_b``, ``gamma`` and ``v_f`` are not given by the paper; the values chosen
+here are justified in ``docs/model.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
+
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.validation import as_number, invalid, reject_unknown, require
+
+DESCRIPTIONS = {
+    "J_r": "turntable moment of inertia",
+    "J_b": "BHA moment of inertia",
+    "k": "equivalent torsional stiffness of the string",
+    "c": "equivalent torsional damping of the string",
+    "c_r": "drilling-fluid viscous damping at the turntable",
+    "c_b": "drilling-fluid viscous damping at the BHA",
+    "W_ob": "weight on bit",
+    "R_b": "bit radius",
+    "mu_sb": "static friction coefficient",
+    "mu_cb": "Coulomb (dynamic) friction coefficient",
+    "D_v": "zero-velocity band of the Karnopp model",
+    "gamma": "Stribeck decay constant",
+    "v_f": "Stribeck reference velocity",
+}
+UNITS = {
+    "J_r": "kg·m²",
+    "J_b": "kg·m²",
+    "k": "N·m/rad",
+    "c": "N·m·s/rad",
+    "c_r": "N·m·s/rad",
+    "c_b": "N·m·s/rad",
+    "W_ob": "N",
+    "R_b": "m",
+    "mu_sb": "1",
+    "mu_cb": "1",
+    "D_v": "rad/s",
+    "gamma": "1",
+    "v_f": "rad/s",
+}
+#: what each parameter is, for messages: "Stribeck decay constant [1]"
+LABELS = {name: f"{DESCRIPTIONS[name]} [{unit}]" for name, unit in UNITS.items()}
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """Validated, immutable parameter set of the drill-string model.
+
+    Defaults are the paper's Table 1 plus the documented choices for the
+    values it omits (``c_b``, ``gamma``, ``v_f``).
+    """
+
+    J_r: float = 2122.0
+    J_b: float = 581.0
+    k: float = 654.0
+    c: float = 232.0
+    c_r: float = 325.0
+    # Chosen: Fig. 4 steady state (c_r + c_b)·ω = T_m with ω = 27.5 rad/s
+    # and T_m = 10 kN·m gives c_b = 10000/27.5 - 325 = 38.64 N·m·s/rad.
+    c_b: float = 38.64
+    W_ob: float = 97347.0
+    R_b: float = 0.155
+    mu_sb: float = 0.8
+    mu_cb: float = 0.5
+    D_v: float = 1e-6
+    # Chosen (only gamma/v_f matters): >= 0.341 s/rad so the friction at
+    # 12 rad/s is within 1 % of T_cb (Fig. 13), below ~1 s/rad so the 5 rad/s
+    # velocity drive still enters stick-slip (Fig. 2, 6.27 s period); see docs/model.md.
+    gamma: float = 0.5
+    v_f: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in self.names():
+            object.__setattr__(self, name, as_number(name, getattr(self, name), LABELS[name], nan=True))
+            require(self, (name,), "finite", LABELS)
+        require(self, ("J_r", "J_b", "k", "R_b", "D_v", "v_f"), "> 0", LABELS)
+        require(self, ("c", "c_r", "c_b", "W_ob", "mu_sb", "mu_cb", "gamma"), ">= 0", LABELS)
+        if self.mu_cb > self.mu_sb:
+            raise invalid("mu_cb", self.mu_cb, f"must not exceed mu_sb={self.mu_sb!r}", "mu_sb")
+
+    # -- construction -----------------------------------------------------
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], *, base: "PlantParameters | None" = None,
+                     ignore_unknown: bool = False) -> "PlantParameters":
+        """Build from a mapping of symbol → value, on top of ``base`` (default Table 1).
+
+        Unknown names are an error unless ``ignore_unknown``.
+        """
+        known = cls.names()
+        if not ignore_unknown:
+            reject_unknown("model parameter", values, known)
+        base = base if base is not None else cls()
+        return dataclasses.replace(base, **{k: v for k, v in values.items() if k in known})
+
+    def replace(self, **changes: Any) -> "PlantParameters":
+        return self.from_mapping(changes, base=self)
+
+    def as_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+    # -- derived quantities (eqs. 7, Table 3) -------------------------------
+    @property
+    def T_sb(self) -> float:
+        """Maximum static friction torque μ_sb·R_b·W_ob [N·m] (the friction law's, :mod:`drillstring_sim.core.friction`)."""
+        from drillstring_sim.core.friction import friction_torque_limit
+
+        return friction_torque_limit(self.mu_sb, self.R_b, self.W_ob)
+
+    @property
+    def T_cb(self) -> float:
+        """Coulomb (dynamic) friction torque μ_cb·R_b·W_ob [N·m] (the friction law's)."""
+        from drillstring_sim.core.friction import friction_torque_limit
+
+        return friction_torque_limit(self.mu_cb, self.R_b, self.W_ob)
+
+    @property
+    def f_r_hz(self) -> float:
+        """Turntable natural frequency Ω_r = √(k/J_r)/2π [Hz] (eq. 7)."""
+        return math.sqrt(self.k / self.J_r) / (2.0 * math.pi)
+
+    @property
+    def f_b_hz(self) -> float:
+        """BHA natural frequency Ω_b = √(k/J_b)/2π [Hz] (eq. 7)."""
+        return math.sqrt(self.k / self.J_b) / (2.0 * math.pi)
+
+    @property
+    def f_0_hz(self) -> float:
+        """Drill-string natural frequency Ω_0 = √(Ω_r² + Ω_b²) [Hz] (eq. 7)."""
+        return math.hypot(self.f_r_hz, self.f_b_hz)
+
+
+@dataclass(frozen=True)
+class StringGeometry:
+    """Geometry of eqs. 4-6, an optional way to derive J_b, k and c.
+
+    Diameters and lengths in m, density in kg/m³, shear modulus in Pa,
+    ``c_l`` in N·m·s/rad per m, ``J_tool`` in kg·m².  ``D`` is the outer and
+    ``d`` the inner diameter (eq. 4 writes them the other way round and drops
+    the 4th power on ``d``: eq. 5 is used as the consistent form).
+    """
+
+    D_p: float
+    d_p: float
+    L_p: float
+    D_c: float
+    d_c: float
+    L_c: float
+    rho: float = 7850.0
+    G: float = 79.3e9
+    c_l: float = 0.0
+    J_tool: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(f"geometry {f.name}={value!r}: expected a finite number")
+            if value < 0:
+                raise ParameterError(f"geometry {f.name}={value!r}: must be >= 0")
+        if self.d_p >= self.D_p:
+            raise ParameterError(f"geometry d_p={self.d_p!r}: inner diameter must be < D_p={self.D_p!r}")
+        if self.d_c >= self.D_c:
+            raise ParameterError(f"geometry d_c={self.d_c!r}: inner diameter must be < D_c={self.D_c!r}")
+        if self.L_p <= 0:
+            raise ParameterError(f"geometry L_p={self.L_p!r}: must be > 0")
+
+    @property
+    def J_b(self) -> float:
+        """Eq. 5, J_tool + ρ·π/32·[4L_p/3·(D_p⁴−d_p⁴) + L_c·(D_c⁴−d_c⁴)] [kg·m²].
+
+        The pipe counts once in full (J_p) and once a third (in J_bit), as in
+        eq. 4; the density ρ that eq. 5 drops is made explicit.
+        """
+        polar_p = math.pi / 32.0 * (self.D_p**4 - self.d_p**4)
+        polar_c = math.pi / 32.0 * (self.D_c**4 - self.d_c**4)
+        return self.J_tool + self.rho * (4.0 * self.L_p / 3.0 * polar_p + self.L_c * polar_c)
+
+    @property
+    def k(self) -> float:
+        """Eq. 6: k = G/L_p · π/32 · (D_p⁴ − d_p⁴) [N·m/rad]."""
+        return self.G / self.L_p * math.pi / 32.0 * (self.D_p**4 - self.d_p**4)
+
+    @property
+    def c(self) -> float:
+        """Eq. 6: c = c_l·L_p/3 [N·m·s/rad]."""
+        return self.c_l * self.L_p / 3.0
+
+    def apply(self, params: PlantParameters) -> PlantParameters:
+        """``params`` with J_b, k and c replaced by the geometry-derived values."""
+        return params.replace(J_b=self.J_b, k=self.k, c=self.c)

@@ -1,0 +1,1 @@
+"""Files a run leaves: MCAP bags (read, write, verify), Rerun recordings, plots.  No nodes."""

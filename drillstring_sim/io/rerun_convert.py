@@ -1,0 +1,136 @@
+"""``drillstring to-rerun BAG OUT.rrd``: convert a recorded bag to a Rerun recording.
+
+Same entities, ``sim_time`` timeline and blueprint as the live bridge
+(:mod:`drillstring_sim.io.rerun_log`): joint_states rows at their
+``header.stamp``; the stampless Float64/Bool topics paired with the newest
+joint_states published before them (MCAP ``publish_time``, the sender's
+time stamp).  The output is written to a temporary file and renamed when
+complete, so a failed conversion never leaves a partial ``.rrd`` and an
+existing file is only replaced with ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from drillstring_sim import interfaces
+from drillstring_sim.cli.args import ArgumentParser
+from drillstring_sim.core.errors import ConfigError, ParameterError
+
+STAMPLESS_TOPICS = {
+    interfaces.QUANTITY_TOPICS["alpha_b"]: "alpha_b",
+    interfaces.QUANTITY_TOPICS["T_eb"]: "T_eb",
+    interfaces.STUCK: "stuck",
+    interfaces.TORQUE_CMD: "torque_cmd",
+    interfaces.VELOCITY_CMD: "velocity_cmd",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = ArgumentParser(
+        prog="drillstring to-rerun",
+        description="Convert a drillstring bag (rosbag2 MCAP directory or .mcap file) to a Rerun .rrd "
+                    "with the project's entities, sim_time timeline and default blueprint.",
+        epilog="Open the result with 'rerun OUT.rrd' (on any machine with a viewer). See docs/rerun.md.")
+    p.add_argument("bag", metavar="BAG", help="bag directory (with metadata.yaml) or a single .mcap file")
+    p.add_argument("out", metavar="OUT.rrd", help="output recording")
+    p.add_argument("--force", action="store_true", help="replace OUT.rrd if it exists")
+    return p
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict:
+    """Convert ``bag`` to ``out`` (.rrd); returns counts (rows per quantity, first/last sim time)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    from drillstring_sim.io import rerun_log
+    from drillstring_sim.io.bag import BagReader
+
+    out = Path(out)
+    if out.suffix != ".rrd":
+        raise ParameterError(f"OUT {str(out)!r}: the file name must end in .rrd")
+    if out.exists() and not force:
+        raise ConfigError(f"OUT {str(out)!r} exists: not overwriting it (use --force to replace it)")
+    if not out.parent.resolve().is_dir():
+        raise ConfigError(f"OUT {str(out)!r}: directory {str(out.parent)!r} does not exist")
+    reader = BagReader(bag)
+    if interfaces.JOINT_STATES not in reader.topics:
+        raise ConfigError(f"bag {bag}: no {interfaces.JOINT_STATES} topic (topics: "
+                          f"{', '.join(sorted(reader.topics)) or 'none'})")
+    js_type = reader.topics[interfaces.JOINT_STATES].type
+    if js_type != interfaces.TYPES[interfaces.JOINT_STATES]:
+        raise ConfigError(f"bag {bag}: {interfaces.JOINT_STATES} has type {js_type!r}, "
+                          f"expected {interfaces.TYPES[interfaces.JOINT_STATES]}")
+    scalar_topics = {}
+    for topic, quantity in STAMPLESS_TOPICS.items():
+        info = reader.topics.get(topic)
+        if info is not None and info.type == interfaces.TYPES[topic]:
+            scalar_topics[topic] = (quantity, Bool if info.type.endswith("/Bool") else Float64)
+    tmp = out.with_name(f".{out.name}.part")
+    assembler = rerun_log.Assembler(joint_names=interfaces.JOINT_NAMES)
+    rec = rerun_log.open_recording()
+    rec.save(tmp, default_blueprint=rerun_log.blueprint())
+    t_first = t_last = None
+    try:
+        rerun_log.log_styles(rec)
+        n = 0
+        commands = [interfaces.JOINT_COMMAND] if interfaces.JOINT_COMMAND in reader.topics else []
+        for m in reader.messages([interfaces.JOINT_STATES, *scalar_topics, *commands]):
+            published = m.publish_time_ns or m.log_time_ns
+            if m.topic == interfaces.JOINT_STATES:
+                js = deserialize_message(m.data, JointState)
+                t = _stamp_ns(js.header.stamp)
+                if assembler.joint_state(t, published, js.name, js.position, js.velocity, js.effort):
+                    t_first = t if t_first is None else t_first
+                    t_last = t
+            elif m.topic == interfaces.JOINT_COMMAND:
+                jc = deserialize_message(m.data, JointState)
+                command = interfaces.joint_command_value(jc.name, jc.effort, jc.velocity)
+                if command is not None:
+                    assembler.scalar(command[0], published, command[1])
+            else:
+                quantity, msg_type = scalar_topics[m.topic]
+                assembler.scalar(quantity, published, deserialize_message(m.data, msg_type).data)
+            n += 1
+            if n % flush_every == 0:
+                assembler.flush(rec)
+        assembler.flush(rec, final=True)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, out)
+    except BaseException:
+        rec.disconnect()
+        tmp.unlink(missing_ok=True)
+        raise
+    return {"rows": dict(assembler.rows), "unpaired": assembler.unpaired,
+            "bad_joint_states": assembler.bad_joint_states, "t_first_ns": t_first, "t_last_ns": t_last}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    out = Path(args.out)
+    result = convert(args.bag, out, force=args.force)
+    rows = result["rows"]
+    if result["t_first_ns"] is None:
+        span = "no usable joint_states"
+    else:
+        span = f"sim_time {result['t_first_ns'] / 1e9:.3f}..{result['t_last_ns'] / 1e9:.3f} s"
+    extras = ", ".join(f"{q} {rows[q]}" for q in STAMPLESS_TOPICS.values() if rows[q])
+    print(f"wrote {out}: {rows['omega_b']} joint_states rows ({span})" + (f"; {extras}" if extras else "")
+          + (f"; {result['unpaired']} stampless samples before the first joint_states skipped"
+             if result["unpaired"] else "")
+          + (f"; {result['bad_joint_states']} joint_states without joints {interfaces.JOINT_NAMES} skipped"
+             if result["bad_joint_states"] else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

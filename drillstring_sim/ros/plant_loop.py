@@ -1,0 +1,254 @@
+"""The plant's loop logic, free of ROS: lockstep handshake, command gate, realtime pacing, statistics.
+
+The plant node (:mod:`drillstring_sim.ros.plant_node`) only wires these classes to rclpy: it calls
+them with the wall-clock time ``now`` (seconds, monotonic) and the stamps of what it publishes
+and receives, so every protocol decision can be tested in-process with a fake clock and
+scripted message orders (``test/test_plant_loop.py``).
+
+Stamps are integers in nanoseconds of simulated time (``header.stamp`` of ``joint_states``).
+
+Commands (``docs/interfaces.md``):
+
+* stamped (``/drillstring/joint_command``, ``sensor_msgs/JointState``): in lockstep the state
+  with stamp S is answered by the first valid command stamped S; a command with any other stamp,
+  and a repeat, is ignored and counted (``stale``: older than the waiting state; ``future``: no
+  such state yet; ``repeat``: the waiting state already has its answer);
+* plain (``torque_cmd`` / ``velocity_cmd``, ``std_msgs/Float64``): the first valid command
+  received after a state is published answers it; further ones before the next state are
+  ignored (``unpaired``).  After the plant re-sent a state, answers to the copies arrive too: a
+  plain answer is then followed by a drain that swallows them before the next state goes out,
+  until one answer per copy came or ``drain_s`` passed.  That count lives for one state only:
+  no count is kept that one message could shift for good.
+"""
+
+from __future__ import annotations
+
+import bisect
+import itertools
+import math
+
+NS = 1_000_000_000
+JITTER_BIN_S = 10e-6
+JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
+
+IGNORED_KINDS = ("repeat", "stale", "future", "unpaired")
+
+
+def stamp_ns(sec: int, nanosec: int) -> int:
+    return int(sec) * NS + int(nanosec)
+
+
+def time_to_ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+class Lockstep:
+    """Which command answers the waiting state, and when the state must be re-sent.
+
+    Call :meth:`published` when a new state goes out, :meth:`command` for every valid command,
+    :meth:`due_resend` / :meth:`resent` while waiting, and :meth:`ready` to know the step may go on;
+    :meth:`take` hands over the answer.
+    """
+
+    def __init__(self, resend_after_s: float = 0.1, drain_s: float = 0.2) -> None:
+        self.resend_after_s = resend_after_s
+        self.drain_s = drain_s
+        self.stamp: int | None = None  # the state waiting for (or holding) its answer
+        self.answered = False
+        self.value: float | None = None
+        self.first_sent = 0.0
+        self.last_sent = 0.0
+        self.copies = 0  # re-sent copies of the waiting state
+        self.drain_until = -math.inf
+        self.plain_seen = 0  # plain commands received for the waiting state (its answer and the copies')
+        self.ignored = dict.fromkeys(IGNORED_KINDS, 0)
+        self.answers = {"stamped": 0, "plain": 0}
+
+    def published(self, stamp: int, now: float) -> None:
+        """A new state with ``stamp`` was published: it waits for its answer."""
+        self.stamp, self.answered, self.value = stamp, False, None
+        self.first_sent = self.last_sent = now
+        self.copies = 0
+        self.drain_until = -math.inf
+        self.plain_seen = 0
+
+    def command(self, value: float, now: float, stamp: int | None = None) -> str:
+        """Offer a valid command (``stamp`` None: a plain Float64 one); returns ``answer`` or why it was ignored."""
+        if stamp is not None:
+            if self.stamp is None or stamp > self.stamp:
+                kind = "future"
+            elif stamp < self.stamp:
+                kind = "stale"
+            elif self.answered:
+                kind = "repeat"
+            else:
+                self.answered, self.value = True, value
+                self.answers["stamped"] += 1
+                return "answer"
+        elif self.stamp is None or self.answered:
+            kind = "unpaired"
+            if self.answered and now < self.drain_until and self.plain_seen <= self.copies:
+                kind = "repeat"
+                self.plain_seen += 1
+        else:
+            self.answered, self.value = True, value
+            self.plain_seen = 1
+            self.answers["plain"] += 1
+            if self.copies:
+                self.drain_until = now + self.drain_s
+            return "answer"
+        self.ignored[kind] += 1
+        return kind
+
+    def waiting_s(self, now: float) -> float:
+        return now - self.first_sent if self.stamp is not None and not self.answered else 0.0
+
+    def due_resend(self, now: float) -> bool:
+        """No answer yet and the last copy went out ``resend_after_s`` ago."""
+        return self.stamp is not None and not self.answered and now - self.last_sent >= self.resend_after_s
+
+    def resent(self, now: float) -> None:
+        self.copies += 1
+        self.last_sent = now
+
+    def ready(self, now: float) -> bool:
+        """The waiting state has its answer (and the drain after a plain answer to a re-sent state is over:
+        an answer per copy came, or ``drain_s`` passed)."""
+        return self.answered and (now >= self.drain_until or self.plain_seen > self.copies)
+
+    def take(self) -> float:
+        """The answer; the state is done (the next :meth:`published` opens the next one)."""
+        if not self.answered:
+            raise RuntimeError("no answer to take")
+        return self.value
+
+class LatestCommand:
+    """Realtime: the latest valid command applies; its age is reported in control periods.
+
+    A stamped command older than the one in force (reordered delivery) is ignored as ``stale``.
+    """
+
+    def __init__(self) -> None:
+        self.value: float | None = None
+        self.stamp: int | None = None  # stamped: the state it answers
+        self.publication: int | None = None  # plain: the number of states published when it arrived
+        self.ignored_stale = 0
+
+    def command(self, value: float, stamp: int | None, publications: int) -> bool:
+        if stamp is not None and self.stamp is not None and stamp < self.stamp:
+            self.ignored_stale += 1
+            return False
+        self.value, self.stamp = value, stamp
+        self.publication = publications
+        return True
+
+    def age_periods(self, current_stamp: int, period_ns: int, publications: int) -> int | None:
+        """How many periods older than the newest state the command in force is (0: it answers it)."""
+        if self.value is None:
+            return None
+        if self.stamp is not None:
+            return max(0, int(round((current_stamp - self.stamp) / period_ns)))
+        return max(0, publications - self.publication)
+
+    def clear(self) -> None:
+        self.value = self.stamp = self.publication = None
+
+
+class PacingSchedule:
+    """Realtime deadlines: step n is due at ``t0 + n · period / real_time_factor``; far behind, restart."""
+
+    def __init__(self, period_s: float, real_time_factor: float = 1.0) -> None:
+        self.set_rate(period_s, real_time_factor)
+        self.t0: float | None = None
+        self.n = 0
+        self.late_steps = 0
+        self.resyncs = 0
+
+    def set_rate(self, period_s: float, real_time_factor: float = 1.0) -> None:
+        self.wall_period = period_s / real_time_factor
+        self.t0 = None
+
+    def rebase(self) -> None:
+        self.t0 = None
+
+    def remaining(self, now: float) -> float:
+        """Seconds until the next step is due (<= 0: due now)."""
+        if self.t0 is None:
+            self.t0, self.n = now, 0
+        return self.t0 + (self.n + 1) * self.wall_period - now
+
+    def stepped(self, now: float) -> float:
+        """The due step was taken at ``now``; returns how late it was [s]."""
+        late = max(0.0, -self.remaining(now))
+        self.n += 1
+        if late > self.wall_period:
+            self.late_steps += 1
+            if late > 0.1 + 10 * self.wall_period:
+                self.resyncs += 1
+                self.t0 = None
+        return late
+
+
+class LoopStatistics:
+    """Why the loop waited, per diagnostics window: for answers, for acknowledgements, re-sends."""
+
+    WARN_RESEND_FRACTION = 0.01
+
+    def __init__(self) -> None:
+        self.total = self._zero()
+        self.window = self._zero()
+
+    @staticmethod
+    def _zero() -> dict:
+        return {"steps": 0, "answer_wait_s": 0.0, "ack_waits": 0, "ack_wait_s": 0.0,
+                "resends": 0}
+
+    def _add(self, key: str, value) -> None:
+        self.total[key] += value
+        self.window[key] += value
+
+    def step(self, answer_wait_s: float = 0.0) -> None:
+        self._add("steps", 1)
+        self._add("answer_wait_s", answer_wait_s)
+
+    def ack_wait(self, seconds: float) -> None:
+        self._add("ack_waits", 1)
+        self._add("ack_wait_s", seconds)
+
+    def resend(self) -> None:
+        self._add("resends", 1)
+
+    def close_window(self) -> tuple[dict, str | None]:
+        """The window's counts and a warning when re-sends were needed in more than 1 % of its steps."""
+        w, self.window = self.window, self._zero()
+        warning = None
+        if w["resends"] and not w["steps"]:
+            warning = (f"lockstep: no step in the last window, {w['resends']} state re-sends: the controller's "
+                       f"answer is late")
+        elif w["resends"] > self.WARN_RESEND_FRACTION * w["steps"]:
+            warning = (f"lockstep: {w['resends']} state re-sends in {w['steps']} steps "
+                       f"({w['resends'] / w['steps']:.1%}) in the last window: answers are late, "
+                       f"the loop waited {w['answer_wait_s']:.2f} s for answers")
+        return w, warning
+
+
+class DurationHistogram:
+    """Fixed-bin histogram of durations (cheap enough for every step)."""
+
+    def __init__(self) -> None:
+        self.counts = [0] * (JITTER_BINS + 1)
+        self.n = 0
+        self.max = 0.0
+
+    def add(self, value: float) -> None:
+        i = int(value / JITTER_BIN_S) if value > 0.0 else 0
+        self.counts[i if i < JITTER_BINS else JITTER_BINS] += 1
+        self.n += 1
+        if value > self.max:
+            self.max = value
+
+    def quantile(self, q: float) -> float:
+        if not self.n:
+            return 0.0
+        i = bisect.bisect_left(list(itertools.accumulate(self.counts)), q * self.n)
+        return min((i + 1) * JITTER_BIN_S, self.max) if i < JITTER_BINS else self.max

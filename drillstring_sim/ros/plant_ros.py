@@ -1,0 +1,715 @@
+"""The plant node class (``/drillstring/plant``): rclpy wiring around the core and the loop classes.
+
+Imported by :func:`drillstring_sim.ros.plant_node.main` only once ``--help`` is answered (this module imports
+rclpy). The loop's protocol logic (lockstep pairing, re-sends, pacing, statistics) lives in the pure
+:mod:`drillstring_sim.ros.plant_loop`; the integration in :mod:`drillstring_sim.core.integrator`; this class only
+translates between them and topics, parameters and services (contract: ``docs/interfaces.md``).
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64
+from std_srvs.srv import Trigger
+
+from drillstring_sim import interfaces as ifc
+from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.integrator import advance, classify
+from drillstring_sim.core.model import outputs
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.ros.plant_loop import (DurationHistogram, LatestCommand, Lockstep, LoopStatistics, PacingSchedule,
+                                        stamp_ns, time_to_ns)
+from drillstring_sim.ros.plant_node import (CHOICES, DRAIN_S, MODEL_DESCRIPTIONS, NODE_PARAMETERS,
+                                        RESEND_AFTER_S, SETTING_DESCRIPTIONS, START_ONLY, STREAM_DEPTH,
+                                        SUBSCRIBER_WAIT_S, _unit, validate_node_parameters)
+from drillstring_sim.core.plant_settings import PlantSettings
+
+RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+# A reliable writer drops its oldest unacknowledged samples once its history is full, so the
+# full-rate streams keep a deep history: a recorder may lag by this many samples and lose none.
+DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.VOLATILE)
+KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+# commands: deep history, so a burst of answers (to re-sent copies of a late state) is never cut short
+COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _finite(x) -> bool:
+    return all(map(math.isfinite, x))
+
+
+def _stamp(msg_stamp, t: float) -> None:
+    ns = int(round(t * 1e9))
+    msg_stamp.sec, msg_stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+class PlantNode(Node):
+    def __init__(self) -> None:
+        super().__init__(ifc.PLANT_NODE, namespace=ifc.NAMESPACE)
+        self._declare()
+        self._read_start_parameters()  # raises ParameterError
+        self.state = classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.settings.drive_mode,
+                              self.settings.open_loop_command)
+        self.k = 0  # steps since the time base
+        self.t_base = 0.0
+        self.t = 0.0
+        self.u = self.settings.open_loop_command
+        # commands: latest valid value per kind and its wall time of arrival
+        self.cmd = {"torque": None, "velocity": None}
+        self.cmd_wall = {"torque": None, "velocity": None}
+        self.lock = Lockstep(RESEND_AFTER_S, DRAIN_S)  # lockstep: which command answers the waiting state
+        self.latest = LatestCommand()  # realtime: the command in force and its age
+        self.loop_stats = LoopStatistics()
+        self.pacing = PacingSchedule(self.settings.period_s, self.settings.real_time_factor)
+        self.published = collections.Counter()  # messages published per topic (copies not counted)
+        self.initial_published = False
+        self.command_publishers: dict[str, int] = {}
+        self.command_age_periods: int | None = None
+        self.rejected = 0
+        self.clamped = 0
+        self.fallback_active = False
+        self.controller_lost = False
+        self.ever_commanded = False
+        self.fault: str | None = None
+        self.paused = bool(self.get_parameter("start_paused").value)
+        self.pending_steps = 0
+        self.publications = 0
+        self.pub_wall = 0.0
+        # statistics
+        self.jitter = DurationHistogram()
+        self.window_jitter = DurationHistogram()
+        self.latency = DurationHistogram()
+        self.steps_total = 0
+        self.commands_on_time = 0
+        self.commands_stale = 0
+        self.rate_window = (time.monotonic(), 0.0)
+        self.achieved_rtf = 0.0
+        # lockstep, late answer: the waiting state is re-sent (commands are paired by stamp, so answers
+        # to copies are recognised and ignored)
+        self.answer_late = False
+        self.late_answers = 0  # steps whose answer came after command_timeout_s
+        self.states_resent = 0
+
+        # lockstep: every per-state stream keep-all, so a subscriber that cannot keep up (a recorder) slows
+        # the loop down instead of losing messages on any of them; realtime: deep keep-last (the wall clock
+        # paces the loop, a recorder may lag STREAM_DEPTH samples and lose none)
+        streams = KEEP_ALL if self.settings.clock_mode == "lockstep" else DEEP
+        self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
+        self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
+                               for name, topic in ifc.QUANTITY_TOPICS.items()}
+        self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
+        self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, RELIABLE)
+        self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
+                                 COMMANDS)
+        self.create_subscription(Float64, ifc.VELOCITY_CMD,
+                                 lambda m: self._on_command(m.data, "velocity"), COMMANDS)
+        self.create_subscription(JointState, ifc.JOINT_COMMAND, self._on_joint_command, COMMANDS)
+        self.create_service(Trigger, "~/reset", self._srv_reset)
+        self.create_service(Trigger, "~/pause", self._srv_pause)
+        self.create_service(Trigger, "~/resume", self._srv_resume)
+        self.create_service(Trigger, "~/step", self._srv_step)
+        self.create_service(Trigger, "~/reset_statistics", self._srv_reset_statistics)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.msg_joints = JointState()
+        self.msg_joints.name = list(ifc.JOINT_NAMES)
+        self.msg_clock = Clock()
+        self.msg_float = Float64()
+        self.msg_bool = Bool()
+        s = self.settings
+        self.get_logger().info(
+            f"plant ready: {s.clock_mode} at {s.rate_hz:g} Hz, drive_mode {s.drive_mode}, "
+            f"open-loop {'torque %g N·m' % s.torque_nm if s.drive_mode == 'torque' else 'velocity %g rad/s' % s.velocity_rad_s}"
+            f"{', paused' if self.paused else ''}")
+
+    # -- parameters -----------------------------------------------------
+    def _declare(self) -> None:
+        defaults = {**PlantParameters().as_dict(),
+                    **{n: getattr(PlantSettings(), n) for n in PlantSettings.names()}}
+        for name, value in defaults.items():
+            text = MODEL_DESCRIPTIONS.get(name) or SETTING_DESCRIPTIONS[name][0]
+            unit = _unit(name)
+            if name in CHOICES:
+                text += f" ({' | '.join(CHOICES[name])})"
+            desc = ParameterDescriptor(description=f"{text}{f' [{unit}]' if unit else ''}",
+                                       dynamic_typing=True)
+            self.declare_parameter(name, value, desc)
+        for name, (value, text) in NODE_PARAMETERS.items():
+            self.declare_parameter(name, value, ParameterDescriptor(description=text, dynamic_typing=True))
+
+    def _read_start_parameters(self) -> None:
+        overrides = getattr(self, "_parameter_overrides", {})
+        known = set(PlantParameters.names()) | set(PlantSettings.names()) | set(NODE_PARAMETERS) | {
+            "use_sim_time", "start_type_description_service"}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ParameterError(f"unknown parameter {unknown[0]!r} for {ifc.NAMESPACE}/{ifc.PLANT_NODE} "
+                                 f"(see plant_node --help)")
+        values = {n: self.get_parameter(n).value for n in (*PlantParameters.names(), *PlantSettings.names())}
+        self.params = PlantParameters.from_mapping({n: values[n] for n in PlantParameters.names()})
+        self.settings = PlantSettings.from_mapping({n: values[n] for n in PlantSettings.names()})
+        node_values = {n: self.get_parameter(n).value for n in NODE_PARAMETERS}
+        self._apply_node_parameters(node_values, self.settings)
+
+    def _apply_node_parameters(self, values: dict, settings: PlantSettings) -> None:
+        v = validate_node_parameters(values)
+        self.pause_at_s = v["pause_at_s"]
+        self.executor_name = v["executor"]
+        self.realtime_priority = v["realtime_priority"]
+        self.expect_controller = v["expect_controller"]
+        self.step_periods = v["step_periods"]
+        self.quantities_rate_hz = v["quantities_rate_hz"]
+        self.clock_rate_hz = v["clock_rate_hz"]
+        self.lockstep_give_up_s = v["lockstep_give_up_s"]
+        self.wait_for_subscribers = v["wait_for_subscribers"]
+        self.stats_file = v["stats_file"]
+        self._decimation(settings)
+
+    def _decimation(self, settings: PlantSettings) -> None:
+        self.q_every = max(1, int(round(settings.rate_hz / min(self.quantities_rate_hz, settings.rate_hz))))
+        self.clock_every = max(1, int(round(settings.rate_hz / min(self.clock_rate_hz, settings.rate_hz))))
+
+    def _on_set_parameters(self, parameters):
+        changes = {p.name: p.value for p in parameters}
+        try:
+            for name in START_ONLY:
+                if name in changes:
+                    raise ParameterError(f"parameter {name}: set at start only")
+            model = {k: v for k, v in changes.items() if k in PlantParameters.names()}
+            sets = {k: v for k, v in changes.items() if k in PlantSettings.names()}
+            params = PlantParameters.from_mapping(model, base=self.params) if model else self.params
+            settings = PlantSettings.from_mapping(sets, base=self.settings) if sets else self.settings
+            node_values = {n: changes.get(n, self.get_parameter(n).value) for n in NODE_PARAMETERS}
+            if any(n in changes for n in NODE_PARAMETERS):
+                self._apply_node_parameters(node_values, settings)
+        except ParameterError as exc:
+            self.get_logger().warning(f"rejected parameter change: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        if settings.rate_hz != self.settings.rate_hz:
+            self.t_base, self.k = self.t, 0
+        if settings.drive_mode != self.settings.drive_mode:
+            self.latest.clear()
+        self.params, self.settings = params, settings
+        self.pacing.set_rate(settings.period_s, settings.real_time_factor)
+        self._decimation(settings)
+        if changes.keys() - {"use_sim_time"}:
+            self.get_logger().info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changes.items()))
+        return SetParametersResult(successful=True)
+
+    # -- commands ---------------------------------------------------------
+    def _on_joint_command(self, m) -> None:
+        """A stamped command: the turntable's effort (torque drive) or velocity (velocity drive)."""
+        kind = self.settings.drive_mode
+        values = m.effort if kind == "torque" else m.velocity
+        try:
+            value = values[list(m.name).index(ifc.COMMAND_JOINT)]
+        except (ValueError, IndexError):
+            self.rejected += 1
+            field = "effort" if kind == "torque" else "velocity"
+            self.get_logger().warning(
+                f"rejected {ifc.JOINT_COMMAND} message: no {field} for joint {ifc.COMMAND_JOINT!r} "
+                f"(name {list(m.name)}, {field} {list(values)}; drive_mode {kind}) ({self.rejected} so far)",
+                throttle_duration_sec=1.0)
+            return
+        self._on_command(float(value), kind, stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec))
+
+    def _on_command(self, value: float, kind: str, stamp: int | None = None) -> None:
+        now = time.monotonic()
+        active = kind == self.settings.drive_mode
+        if active and self.pub_wall:
+            self.latency.add(now - self.pub_wall)
+        if not math.isfinite(value):
+            self.rejected += 1
+            self.get_logger().warning(f"rejected non-finite {kind} command {value!r} "
+                                      f"({self.rejected} so far); the last valid command holds",
+                                      throttle_duration_sec=1.0)
+            if active and self.settings.clock_mode == "lockstep":
+                # it still answers its state, with the last valid command (or the open-loop value)
+                held = self.cmd[kind]
+                self.lock.command(self.settings.open_loop_command if held is None else held, now, stamp)
+            return
+        if kind == "torque" and abs(value) > self.settings.max_torque_nm:
+            self.clamped += 1
+            self.get_logger().warning(f"torque command {value:g} N·m clamped to ±max_torque_nm="
+                                      f"{self.settings.max_torque_nm:g} ({self.clamped} so far)",
+                                      throttle_duration_sec=1.0)
+            value = math.copysign(self.settings.max_torque_nm, value)
+        if not active:
+            self.cmd[kind], self.cmd_wall[kind] = value, now
+            return
+        if self.settings.clock_mode == "lockstep":
+            outcome = self.lock.command(value, now, stamp)
+            if outcome == "answer" and self.answer_late:
+                self.get_logger().info(
+                    f"lockstep: the answer to the state at t={self.t:.6f} s came after "
+                    f"{now - self.lock.first_sent:.3f} s; stepping on (no fallback applied)")
+        if not self.latest.command(value, stamp, self.publications):
+            return  # realtime: older than the command in force (reordered)
+        self.cmd[kind], self.cmd_wall[kind] = value, now
+        self.ever_commanded = True
+        if self.controller_lost:
+            self.controller_lost = False
+            self.pacing.rebase()
+            self.get_logger().info(f"commands on {self._cmd_topic()} are back: resuming")
+        if self.fallback_active:
+            self.fallback_active = False
+            self.get_logger().info("command received: fallback ended")
+
+    def _command_topics(self) -> tuple[str, str]:
+        """The stamped and the plain command topic of the active drive mode."""
+        return ifc.JOINT_COMMAND, ifc.TORQUE_CMD if self.settings.drive_mode == "torque" else ifc.VELOCITY_CMD
+
+    def _cmd_topic(self) -> str:
+        return " or ".join(self._command_topics())
+
+    def _check_command_publishers(self) -> None:
+        """WARN when a command topic has more than one publisher (two controllers fight over the plant)."""
+        for topic in self._command_topics():
+            infos = self.get_publishers_info_by_topic(topic)
+            n = len(infos)
+            if n > 1 and n != self.command_publishers.get(topic):
+                names = ", ".join(sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos))
+                self.get_logger().warning(f"{n} publishers on {topic} ({names}): only one controller should "
+                                          f"drive the plant; the first valid command for each state wins")
+            self.command_publishers[topic] = n
+
+    def _input(self, now: float) -> float:
+        """The input for the next period: command, open-loop value or fallback."""
+        s = self.settings
+        kind = s.drive_mode
+        value = self.cmd[kind]
+        if value is None:
+            return s.open_loop_command
+        age = now - self.cmd_wall[kind]
+        if age > s.command_timeout_s or self.controller_lost:
+            if not self.fallback_active:
+                self.fallback_active = True
+                self.get_logger().warning(
+                    f"no command on {self._cmd_topic()} for {age:.3f} s (command_timeout_s="
+                    f"{s.command_timeout_s:g}): applying command_fallback={s.command_fallback}")
+            return 0.0 if s.command_fallback == "zero" else value
+        return value
+
+    # -- services ---------------------------------------------------------
+    def _srv_reset(self, request, response):
+        self.state = classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.settings.drive_mode,
+                              self.settings.open_loop_command)
+        self.k, self.t_base, self.t = 0, 0.0, 0.0
+        self.u = self.settings.open_loop_command
+        self.fault = None
+        self.cmd = {"torque": None, "velocity": None}
+        self.cmd_wall = {"torque": None, "velocity": None}
+        self.fallback_active = self.controller_lost = False
+        self.pending_steps = 0
+        self.pacing.rebase()
+        self.latest.clear()
+        self.answer_late = False
+        self.publish_state()
+        self.get_logger().info("reset to t=0 s, state at rest")
+        response.success, response.message = True, "reset to t=0 s"
+        return response
+
+    def _srv_pause(self, request, response):
+        self.paused = True
+        self.pending_steps = 0
+        self.get_logger().info(f"paused at t={self.t:.6f} s")
+        self.publish_diagnostics()  # controllers learn at once that the silence is a pause
+        response.success, response.message = True, f"paused at t={self.t:.6f} s"
+        return response
+
+    def _srv_resume(self, request, response):
+        was = self.paused
+        self.paused = False
+        self.pacing.rebase()
+        self.get_logger().info(f"resumed at t={self.t:.6f} s")
+        response.success = True
+        response.message = f"resumed at t={self.t:.6f} s" if was else f"was running (t={self.t:.6f} s)"
+        return response
+
+    def _srv_reset_statistics(self, request, response):
+        self.jitter, self.window_jitter, self.latency = DurationHistogram(), DurationHistogram(), DurationHistogram()
+        self.pacing.late_steps = self.pacing.resyncs = self.commands_on_time = self.commands_stale = 0
+        response.success, response.message = True, f"statistics reset at t={self.t:.6f} s"
+        return response
+
+    def _srv_step(self, request, response):
+        if not self.paused:
+            response.success, response.message = False, "not paused: call ~/pause first"
+            return response
+        self.pending_steps += self.step_periods
+        target = self.t + self.pending_steps * self.settings.period_s
+        response.success = True
+        response.message = f"stepping {self.pending_steps} period(s) to t={target:.6f} s"
+        return response
+
+    # -- publishing ---------------------------------------------------------
+    def publish_state(self) -> None:
+        s = self.settings
+        st = self.state
+        y = outputs(self.t, st.x, st.stuck, st.direction, self.u, self.params, s.drive_mode)
+        m = self.msg_joints
+        _stamp(m.header.stamp, self.t)
+        m.position = [y.theta_r, y.theta_b]
+        m.velocity = [y.omega_r, y.omega_b]
+        m.effort = [y.T_m, y.T_fb]
+        # joint_states first: the controller's answer is on its way while the rest goes out
+        self.pub_wall = time.monotonic()
+        self.lock.published(time_to_ns(self.t), self.pub_wall)
+        self.publications += 1
+        self.initial_published = True
+        publish = self._publish
+        publish(self.pub_joints, m)
+        if (self.publications - 1) % self.clock_every == 0:
+            _stamp(self.msg_clock.clock, self.t)
+            publish(self.pub_clock, self.msg_clock)
+        if (self.publications - 1) % self.q_every == 0:
+            f = self.msg_float
+            for name, pub in self.pub_quantities.items():
+                f.data = float(getattr(y, name))
+                publish(pub, f)
+            self.msg_bool.data = bool(y.stuck)
+            publish(self.pub_stuck, self.msg_bool)
+
+    def _publish(self, pub, m, copy: bool = False) -> None:
+        """Publish on a stream; a full keep-all history (a subscriber far behind) is waited out, never lost."""
+        from rclpy._rclpy_pybind11 import RCLError
+
+        t0 = time.monotonic()
+        while True:
+            try:
+                pub.publish(m)
+                break
+            except RCLError as exc:
+                if not self.context.ok():
+                    raise
+                self.get_logger().warning(
+                    f"{pub.topic_name}: a subscriber is far behind (keep-all history full: {exc}); "
+                    f"waiting for it", throttle_duration_sec=5.0)
+                time.sleep(0.01)
+        blocked = time.monotonic() - t0
+        if blocked > 1e-3:  # a keep-all history full: the loop waited for a subscriber's acknowledgements
+            self.loop_stats.ack_wait(blocked)
+        if not copy:
+            self.published[pub.topic_name] += 1
+
+    def resend_state(self) -> None:
+        """Re-send the last joint_states message (same stamp, same state); the other streams are not repeated."""
+        self.pub_wall = time.monotonic()
+        self.lock.resent(self.pub_wall)
+        self.loop_stats.resend()
+        self.states_resent += 1
+        self._publish(self.pub_joints, self.msg_joints, copy=True)
+
+    def step(self, now: float, answer: float | None = None) -> None:
+        """Advance one period with ``answer`` (lockstep: the command paired with the state) or, without
+        one, the command in force, the open-loop value or the fallback."""
+        s = self.settings
+        u = answer if answer is not None else self._input(now)
+        if answer is None and self.ever_commanded and not self.fallback_active:
+            age = self.latest.age_periods(time_to_ns(self.t), time_to_ns(s.period_s), self.publications)
+            self.command_age_periods = age
+            if age == 0:
+                self.commands_on_time += 1
+            else:
+                self.commands_stale += 1
+        t_new = self.t_base + (self.k + 1) * s.period_s
+        try:
+            new, _events = advance(self.state, u, s.period_s, self.params, s.drive_mode, s.max_step_s)
+            bad = None if _finite(new.x) else f"theta_r, omega_r, theta_b, omega_b = {new.x}"
+        except ArithmeticError as exc:  # overflow inside the step, or an event storm
+            bad = f"{type(exc).__name__}: {exc}"
+        if bad is not None:
+            self.fault = (f"state became non-finite at t={t_new:.6f} s ({bad}); last finite state at "
+                          f"t={self.t:.6f} s: theta_r, omega_r, theta_b, omega_b = {self.state.x}, input "
+                          f"{u!r}; integration stopped (call ~/reset)")
+            self.get_logger().error(self.fault)
+            self.publish_diagnostics()
+            return
+        self.k += 1
+        t_old = self.t
+        self.state, self.u, self.t = new, u, t_new
+        self.steps_total += 1
+        self.publish_state()
+        if self.pause_at_s and t_old < self.pause_at_s - 1e-9 <= t_new:
+            self.paused, self.pending_steps = True, 0
+            self.get_logger().info(f"paused at t={t_new:.6f} s (pause_at_s={self.pause_at_s:g})")
+            self.publish_diagnostics()  # finished: controllers learn at once that the silence is the end
+
+    def flush(self, timeout_s: float) -> bool:
+        """Wait until reliable subscribers (a recorder behind) acknowledged everything published; say which
+        topic was not, to how many subscribers, and how many messages may be missing there."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        pubs = [*self._streams(), self.pub_diag]
+        missing = []
+        for pub in pubs:
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                missing.append(f"{pub.topic_name} ({pub.get_subscription_count()} subscriber(s), of "
+                               f"{self.published[pub.topic_name]} message(s) published)")
+        if missing:
+            self.get_logger().warning(f"not acknowledged within {timeout_s:g} s by every subscriber, so "
+                                      f"possibly not delivered: {'; '.join(missing)}")
+        return not missing
+
+    def write_stats(self) -> None:
+        """The per-topic publication counts (copies of re-sent states not counted) to ``stats_file``."""
+        if not self.stats_file:
+            return
+        data = {"node": f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}", "published": dict(sorted(self.published.items())),
+                "states_resent": self.states_resent, "steps": self.steps_total, "sim_time_s": self.t}
+        try:
+            with open(self.stats_file, "w", encoding="utf-8") as f:
+                json.dump(data, f, indent=1)
+        except OSError as exc:
+            self.get_logger().error(f"stats_file {self.stats_file!r}: {exc}")
+
+    def publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        w0, t0 = self.rate_window
+        if now > w0:
+            self.achieved_rtf = (self.t - t0) / (now - w0) if self.t >= t0 else 0.0
+        self.rate_window = (now, self.t)
+        s = self.settings
+        age = None
+        if self.cmd_wall[s.drive_mode] is not None:
+            age = now - self.cmd_wall[s.drive_mode]
+        j, wj = self.jitter, self.window_jitter
+        late_steps = self.pacing.late_steps
+        waiting = self.lock.waiting_s(now) if s.clock_mode == "lockstep" and not self.paused else 0.0
+        window, resend_warning = self.loop_stats.close_window()
+        if resend_warning and not self.paused:
+            self.get_logger().warning(resend_warning)
+        self._check_command_publishers()
+        ignored = self.lock.ignored
+        values = {
+            "sim_time_s": f"{self.t:.6f}",
+            "clock_mode": s.clock_mode,
+            "rate_hz": f"{s.rate_hz:g}",
+            "paused": str(self.paused).lower(),
+            "steps": str(self.steps_total),
+            "late_steps": str(late_steps),
+            "late_step_fraction": f"{late_steps / j.n:.6f}" if j.n else "0",
+            "resyncs": str(self.pacing.resyncs),
+            "step_jitter_p50_ms": f"{j.quantile(0.5) * 1e3:.3f}",
+            "step_jitter_p99_ms": f"{j.quantile(0.99) * 1e3:.3f}",
+            "step_jitter_max_ms": f"{j.max * 1e3:.3f}",
+            "step_jitter_window_p99_ms": f"{wj.quantile(0.99) * 1e3:.3f}",
+            "step_jitter_window_max_ms": f"{wj.max * 1e3:.3f}",
+            "achieved_real_time_factor": f"{self.achieved_rtf:.3f}",
+            "command_age_s": "never" if age is None else f"{age:.3f}",
+            "command_round_trip_p50_ms": f"{self.latency.quantile(0.5) * 1e3:.3f}",
+            "command_round_trip_p99_ms": f"{self.latency.quantile(0.99) * 1e3:.3f}",
+            "commands_on_time": str(self.commands_on_time),
+            "commands_stale": str(self.commands_stale),
+            "rejected_commands": str(self.rejected),
+            "clamped_commands": str(self.clamped),
+            "fallback_active": str(self.fallback_active).lower(),
+            "controller_lost": str(self.controller_lost or self.answer_late).lower(),
+            "lockstep_waiting_s": f"{waiting:.3f}",
+            "late_answers": str(self.late_answers),
+            "states_resent": str(self.states_resent),
+            "duplicate_answers": str(ignored["repeat"] + ignored["stale"]),
+            "ignored_commands_repeat": str(ignored["repeat"]),
+            "ignored_commands_stale": str(ignored["stale"]),
+            "ignored_commands_future": str(ignored["future"]),
+            "ignored_commands_unpaired": str(ignored["unpaired"]),
+            "stamped_answers": str(self.lock.answers["stamped"]),
+            "plain_answers": str(self.lock.answers["plain"]),
+            "command_age_periods": "none" if self.command_age_periods is None else str(self.command_age_periods),
+            "window_steps": str(window["steps"]),
+            "window_answer_wait_s": f"{window['answer_wait_s']:.3f}",
+            "window_ack_waits": str(window["ack_waits"]),
+            "window_ack_wait_s": f"{window['ack_wait_s']:.3f}",
+            "window_resends": str(window["resends"]),
+            "ack_wait_s": f"{self.loop_stats.total['ack_wait_s']:.3f}",
+            "finished": str(bool(self.paused and self.pause_at_s and self.t >= self.pause_at_s - 1e-9)).lower(),
+            "theta_r_rad": repr(self.state.x[0]),
+            "omega_r_rad_s": repr(self.state.x[1]),
+            "theta_b_rad": repr(self.state.x[2]),
+            "omega_b_rad_s": repr(self.state.x[3]),
+        }
+        self.window_jitter = DurationHistogram()
+        status = DiagnosticStatus()
+        status.name = f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}"
+        status.hardware_id = "drillstring"
+        if self.fault:
+            status.level, status.message = DiagnosticStatus.ERROR, self.fault
+        elif self.controller_lost or self.fallback_active:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"no controller: command_fallback={s.command_fallback} applied"
+        elif self.answer_late:
+            status.level = DiagnosticStatus.WARN
+            status.message = (f"lockstep: controller lost? no command on {self._cmd_topic()} for "
+                              f"{waiting:.1f} s after the state at t={self.t:.6f} s; "
+                              f"waiting (command_fallback after lockstep_give_up_s="
+                              f"{self.lockstep_give_up_s:g} s)")
+        elif waiting > s.command_timeout_s:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"lockstep: waiting for a command on {self._cmd_topic()}"
+        elif self.rejected or self.clamped:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"{self.rejected} command(s) rejected, {self.clamped} clamped"
+        elif resend_warning:
+            status.level, status.message = DiagnosticStatus.WARN, resend_warning
+        elif s.clock_mode == "realtime" and j.n and late_steps / j.n > 1e-3:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"{late_steps} late steps ({late_steps / j.n:.3%})"
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = "paused" if self.paused else "running"
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray()
+        _stamp(arr.header.stamp, self.t)
+        arr.status = [status]
+        self.pub_diag.publish(arr)
+
+    # -- main loop ------------------------------------------------------------
+    def _subscribers_ready(self) -> bool:
+        """wait_for_subscribers: every stream matched that many subscribers, and a command topic that has a
+        publisher (the controller) has that many subscribers besides this plant (a recorder gets the commands
+        from the first one on)."""
+        need = self.wait_for_subscribers
+        if not need:
+            return True
+        if any(p.get_subscription_count() < need for p in self._streams()):
+            return False
+        return all(self.count_subscribers(t) >= 1 + need for t in self._command_topics() if self.count_publishers(t))
+
+    def _streams(self) -> list:
+        return [self.pub_joints, self.pub_stuck, self.pub_clock, *self.pub_quantities.values()]
+
+    def _lockstep_wait(self, now: float, spin) -> bool:
+        """Lockstep with a controller: True when the waiting state has its answer; else wait a little,
+        re-send the state when its answer is late, or declare the controller lost."""
+        lock, s = self.lock, self.settings
+        if lock.ready(now):
+            return True
+        if lock.answered:  # draining answers to copies of the state
+            spin(timeout_sec=max(0.0, lock.drain_until - now))
+            return False
+        if lock.due_resend(now):
+            spin(timeout_sec=0.0)  # an answer already queued (the loop was busy) is no reason to re-send
+            if lock.ready(now):
+                return True
+        waited = lock.waiting_s(now)
+        if lock.due_resend(now):
+            # no answer yet: re-send the state (a new sample also makes the middleware repair a lost one
+            # at once instead of at its next heartbeat, and a subscriber that joined late gets it)
+            self.resend_state()
+        if self.steps_total == 0 and not self.ever_commanded:
+            if waited > s.command_timeout_s and (self._warned_at is None or now - self._warned_at > max(
+                    5.0, s.command_timeout_s)):
+                self._warned_at = now
+                self.get_logger().warning(
+                    f"lockstep: waiting for a controller on {self._cmd_topic()} ({waited:.1f} s so far; "
+                    f"set expect_controller:=false to run open loop)")
+        else:
+            if waited > s.command_timeout_s and not self.answer_late:
+                self.answer_late = True
+                self.late_answers += 1
+                self.get_logger().warning(
+                    f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the state at "
+                    f"t={self.t:.6f} s: controller lost? still waiting, re-sending the state "
+                    f"(command_fallback={s.command_fallback} after lockstep_give_up_s="
+                    f"{self.lockstep_give_up_s:g} s or when no publisher is left)")
+            gone = waited > s.command_timeout_s and not any(self.count_publishers(t) for t in self._command_topics())
+            if gone or waited > self.lockstep_give_up_s:
+                self.controller_lost = True
+                self.answer_late = False
+                self.pacing.rebase()
+                self.get_logger().warning(
+                    f"lockstep: no command on {self._cmd_topic()} for {waited:.3f} s after the state at "
+                    f"t={self.t:.6f} s{' and no publisher on it' if gone else ''}: controller lost, applying "
+                    f"command_fallback={s.command_fallback} at real-time pace until commands return")
+                return False
+        spin(timeout_sec=max(0.0, min(0.02, lock.last_sent + lock.resend_after_s - now)))
+        return False
+
+    def run(self, executor, stop=None) -> None:
+        spin = executor.spin_once
+        monotonic = time.monotonic
+        self.pacing.rebase()
+        next_diag = monotonic() + 1.0
+        self._warned_at = None
+        stopped = stop.is_set if stop is not None else (lambda: False)
+        subscribers_since = None
+        while self.context.ok() and not stopped():
+            now = monotonic()
+            if not self.initial_published and not (self.paused and self.pending_steps == 0):
+                # the first state goes out once the expected subscribers (recorder, bridge) are matched
+                if subscribers_since is None:
+                    subscribers_since = now
+                    if not self._subscribers_ready():
+                        self.get_logger().info(f"waiting for {self.wait_for_subscribers} subscriber(s) on every "
+                                               f"stream before the first state (wait_for_subscribers)")
+                if not self._subscribers_ready():
+                    if now - subscribers_since < SUBSCRIBER_WAIT_S:
+                        if now >= next_diag:
+                            self.publish_diagnostics()
+                            next_diag = now + 1.0
+                        spin(timeout_sec=0.02)
+                        continue
+                    self.get_logger().warning(
+                        f"wait_for_subscribers={self.wait_for_subscribers}: not every stream had that many "
+                        f"subscribers after {SUBSCRIBER_WAIT_S:g} s; starting anyway")
+                self.publish_state()
+                self.pacing.rebase()
+                continue
+            idle = self.fault is not None or (self.paused and self.pending_steps == 0)
+            s = self.settings
+            lockstep_answers = s.clock_mode == "lockstep" and self.expect_controller and not self.controller_lost
+            paced = s.clock_mode == "realtime" or self.controller_lost
+            if now >= next_diag and (idle or not paced):
+                # paced mode: diagnostics go out right after a step (the most slack before a deadline)
+                self.publish_diagnostics()
+                next_diag = now + 1.0
+            if idle:
+                spin(timeout_sec=min(0.05, max(0.0, next_diag - now)))
+                self.pacing.rebase()
+                continue
+            answer = None
+            if lockstep_answers:
+                if not self._lockstep_wait(now, spin):
+                    continue
+                answer = self.lock.take()
+                self.loop_stats.step(now - self.lock.first_sent)
+                self.answer_late = False
+                self._warned_at = None
+            elif paced:
+                rem = self.pacing.remaining(now)
+                if rem > 0.0:
+                    spin(timeout_sec=min(rem, 0.1))
+                    continue
+                late = self.pacing.stepped(now)
+                self.jitter.add(late)
+                self.window_jitter.add(late)
+                self.loop_stats.step()
+            else:
+                # lockstep open loop: as fast as possible, but keep serving callbacks
+                spin(timeout_sec=0.0)
+                self.loop_stats.step()
+            if self.pending_steps:
+                self.pending_steps -= 1
+            self.step(monotonic(), answer)
+            if paced:
+                now = monotonic()
+                if now >= next_diag:
+                    self.publish_diagnostics()
+                    next_diag = now + 1.0
+

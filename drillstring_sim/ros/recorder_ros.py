@@ -1,0 +1,163 @@
+"""The recorder node class (``/drillstring/recorder``): discovers topics and writes their CDR bytes to a bag.
+
+Imported by :func:`drillstring_sim.ros.recorder_node.main` once the arguments are parsed (this module imports
+rclpy); see that module for the behaviour and the options.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from drillstring_sim import interfaces
+from drillstring_sim.io.bag import BagError, BagWriter, Qos
+from drillstring_sim.ros.recorder_node import DEPTH, STAMPED_STATE_TYPES, default_selection, get_message
+
+
+def qos_from_rclpy(profile) -> Qos:
+    def ns(d) -> int:
+        return int(d.nanoseconds)
+
+    return Qos(history=profile.history.name.lower(), depth=int(profile.depth),
+               reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
+               deadline_ns=ns(profile.deadline), lifespan_ns=ns(profile.lifespan),
+               liveliness=profile.liveliness.name.lower(),
+               liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _hash_text(h) -> str:
+    try:
+        value = bytes(h.value)
+        if h.version == 1 and len(value) == 32 and any(value):
+            return "RIHS01_" + value.hex()
+    except Exception:  # noqa: BLE001 - absent or unknown form: fall back to the installed .json
+        pass
+    return ""
+
+
+def _subscription_qos(pubs) -> tuple[QoSProfile, bool]:
+    """As rosbag2: reliable only if every publisher is, transient-local only if every publisher is."""
+    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+    latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=DEPTH,
+                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return qos, reliable
+
+
+class Recorder(Node):
+    """Records the topics ``args`` selects (``--topics``, ``--all`` or the default) into ``writer``.
+
+    ``args``: the parsed recorder options (``topics``, ``all``, ``discovery_period``, ``flush_interval``);
+    ``stop`` is set when a write fails (rclpy must be initialised).
+    """
+
+    def __init__(self, writer: BagWriter, args, stop: threading.Event | None = None) -> None:
+        super().__init__("recorder", namespace=interfaces.NAMESPACE)
+        self.writer = writer
+        self.stop = stop
+        self.explicit = set(args.topics or [])
+        self.record_all = args.all
+        self.subs = {}
+        self.failed: set[str] = set()
+        self.count = 0
+        self.copies_dropped: dict[str, int] = {}
+        self.error: Exception | None = None
+        # wall-clock timers: with --use-sim-time a paused or stopped /clock must not stop discovery
+        # or the periodic flush that makes a killed recording recoverable
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(args.discovery_period, self.discover, clock=steady)
+        self.create_timer(min(0.05, max(args.flush_interval / 2, 0.01)), self.flush, clock=steady)
+        self.discover()
+
+    def fail(self, exc: Exception) -> None:
+        """A write failed (disk full, I/O error): stop, keep what is written, report it."""
+        if self.error is None:
+            self.error = exc
+            if self.stop is not None:
+                self.stop.set()
+
+    def flush(self) -> None:
+        try:
+            self.writer.maybe_flush()
+        except (OSError, BagError) as exc:
+            self.fail(exc)
+
+    def wanted(self, topic: str) -> bool:
+        if self.explicit:
+            return topic in self.explicit
+        return self.record_all or default_selection(topic)
+
+    def discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or topic in self.failed or not self.wanted(topic):
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue  # as rosbag2: subscribe once a publisher offers its QoS
+            self._subscribe(topic, types, pubs)
+
+    def _subscribe(self, topic: str, types: list[str], pubs) -> None:
+        type_name = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(f"topic {topic} has several types {types}: recording {type_name}")
+        try:
+            msg_type = get_message(type_name)
+        except (AttributeError, ImportError, ValueError) as exc:
+            self.get_logger().error(f"cannot record {topic}: type {type_name} not installed ({exc})")
+            self.failed.add(topic)
+            return
+        offered = [qos_from_rclpy(p.qos_profile) for p in pubs]
+        hashes = {_hash_text(p.topic_type_hash) for p in pubs} - {""}
+        try:
+            self.writer.add_topic(topic, type_name, offered, type_hash_=hashes.pop() if len(hashes) == 1 else None)
+        except BagError as exc:
+            self.get_logger().error(f"cannot record {topic}: {exc}")
+            self.failed.add(topic)
+            return
+        qos, reliable = _subscription_qos(pubs)
+        self.subs[topic] = self.create_subscription(
+            msg_type, topic, self._callback(topic, type_name in STAMPED_STATE_TYPES), qos, raw=True)
+        self.get_logger().info(f"Subscribed to topic '{topic}' ({type_name}, "
+                               f"{'reliable' if reliable else 'best_effort'})")
+
+    def _callback(self, topic: str, drop_copies: bool = False):
+        write = self.writer.write
+        clock = self.get_clock()
+        last = None
+
+        def on_message(data):
+            nonlocal last
+            if drop_copies:
+                if data == last:
+                    # the same stamped state again (a lockstep plant re-sent it): one state, one message
+                    self.copies_dropped[topic] = self.copies_dropped.get(topic, 0) + 1
+                    return
+                last = data
+            try:
+                write(topic, data, clock.now().nanoseconds)
+            except (OSError, BagError) as exc:
+                self.fail(exc)
+                return
+            self.count += 1
+
+        return on_message
+
+    def run(self, executor, stop: threading.Event, duration_s: float = 0.0) -> None:
+        """Spin until ``stop`` is set (or ``duration_s`` of wall time passed, when > 0), then take what is
+        still queued (a recorder behind a fast publisher has a backlog): spin until nothing arrived for
+        0.3 s, at most 10 s."""
+        t_end = time.monotonic() + duration_s if duration_s > 0 else float("inf")
+        while not stop.is_set() and time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.05)
+        hard = time.monotonic() + 10.0
+        quiet_since, seen = time.monotonic(), self.count
+        while time.monotonic() - quiet_since < 0.3 and time.monotonic() < hard:
+            executor.spin_once(timeout_sec=0.02)
+            if self.count != seen:
+                quiet_since, seen = time.monotonic(), self.count

@@ -1,0 +1,250 @@
+"""``rerun_bridge``: stream a running plant to Rerun, headless by default.
+
+    ros2 run drillstring rerun_bridge --save run.rrd
+    ros2 run drillstring rerun_bridge --serve            # gRPC server on 127.0.0.1:9876
+    ros2 run drillstring rerun_bridge --connect rerun+http://HOST:9876/proxy
+
+Subscribes to the topic contract (:mod:`drillstring_sim.interfaces`):
+``joint_states`` gives θ_r, ω_r, T_m, θ_b, ω_b, T_fb (and θ_br, ω_br) with
+its ``header.stamp`` as ``sim_time``; the stampless topics ``bit/acceleration``,
+``bit/drive_torque``, ``bit/stuck``, ``turntable/torque_cmd`` and
+``turntable/velocity_cmd`` are paired with the newest joint_states published
+before them (see :class:`drillstring_sim.io.rerun_log.Assembler`).  The other
+Float64 quantity topics duplicate joint_states and are not subscribed.
+Rows are buffered and sent with ``send_columns`` by :class:`FlushPolicy`:
+once ``flush_rows`` rows are buffered, or once the oldest has waited
+``flush_period_s`` (wall clock), so the file grows with the samples, not
+with wall time.  SIGINT/SIGTERM flush and close the recording; the
+``.rrd`` is written as it goes, so a killed bridge leaves a readable prefix.
+
+The node class is :class:`drillstring_sim.ros.rerun_bridge_ros.RerunBridge`, imported once the arguments
+are parsed (``--help`` stays instant: this module imports neither rclpy nor rerun).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from drillstring_sim import interfaces
+from drillstring_sim.core.errors import ConfigError, ParameterError
+
+DESCRIPTION = __doc__.split("\n\n")[0].strip("` ") + "."
+
+STAMPLESS_TOPICS = {
+    "alpha_b": (interfaces.QUANTITY_TOPICS["alpha_b"], "float"),
+    "T_eb": (interfaces.QUANTITY_TOPICS["T_eb"], "float"),
+    "stuck": (interfaces.STUCK, "bool"),
+    "torque_cmd": (interfaces.TORQUE_CMD, "float"),
+    "velocity_cmd": (interfaces.VELOCITY_CMD, "float"),
+}
+
+#: Flush policy defaults (docs/rerun.md, bench/bench_rerun_flush.py): every send costs a chunk per
+#: entity (~15 kB for the 13 entities) whatever its rows, a state's data ~280 B; 1000-row sends are
+#: within 5 % of one chunk per run.  The wall-clock bound is 1 s when a viewer watches (--serve,
+#: --connect, --spawn), 10 s for a file alone (it only bounds what a SIGKILL loses).
+FLUSH_ROWS = 1000
+FLUSH_PERIOD_VIEWER_S = 1.0
+FLUSH_PERIOD_FILE_S = 10.0
+MAX_FLUSH_PERIOD_S = 3600.0
+
+
+def default_flush_period(viewer: bool) -> float:
+    return FLUSH_PERIOD_VIEWER_S if viewer else FLUSH_PERIOD_FILE_S
+
+
+class FlushPolicy:
+    """When buffered rows are sent: ``max_rows`` new rows buffered, or the oldest waited ``max_wait_s``.
+
+    Pure (no ROS; ``clock`` is injectable, seconds).  Call :meth:`due` with the number of buffered
+    rows whenever they may have changed; after sending, call :meth:`sent` with the rows still
+    buffered (stampless samples held for their joint_states): those count as old, so rows that
+    cannot be sent yet never make every call due.  A row's wait starts when ``due`` first sees a
+    non-empty buffer, so an idle stream's first row waits like any other instead of going out
+    alone.  Sends ≤ rows / max_rows + wall time / max_wait_s.
+    """
+
+    def __init__(self, max_rows: int, max_wait_s: float, clock=time.monotonic):
+        self.max_rows = max_rows
+        self.max_wait_s = max_wait_s
+        self.clock = clock
+        self._since: float | None = None  # clock() when the buffer was first seen non-empty
+        self._left = 0  # rows still buffered after the last send
+
+    def due(self, rows: int) -> bool:
+        if rows <= 0:
+            self._since, self._left = None, 0
+            return False
+        now = self.clock()
+        if self._since is None:
+            self._since = now
+        return rows - self._left >= self.max_rows or now - self._since >= self.max_wait_s
+
+    def sent(self, rows_left: int = 0) -> None:
+        self._left = rows_left
+        self._since = self.clock() if rows_left > 0 else None
+
+
+def validate_parameters(rows, flush, depth) -> tuple[int, float, int]:
+    """The node's ROS parameters ``flush_rows``, ``flush_period_s``, ``queue_depth`` checked (any type
+    may arrive); ParameterError names the bad one.  Returns them with the period as a float."""
+    if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
+        raise ParameterError(f"parameter flush_rows={rows!r}: must be an integer >= 1")
+    if isinstance(flush, bool) or not isinstance(flush, (int, float)) or not (
+            math.isfinite(flush) and 0 < flush <= MAX_FLUSH_PERIOD_S):
+        raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in "
+                             f"(0, {MAX_FLUSH_PERIOD_S:g}] s")
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise ParameterError(f"parameter queue_depth={depth!r}: must be an integer >= 1")
+    return rows, float(flush), depth
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="rerun_bridge",
+        description="Log the drillstring plant's topics to Rerun on the sim_time timeline "
+                    "(headless: no viewer is started unless --spawn is given).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="At least one of --save, --serve, --connect, --spawn is required; they combine.\n\n"
+               f"subscribes {interfaces.JOINT_STATES} (sim_time = header.stamp) and\n           "
+               + "\n           ".join(t for t, _ in STAMPLESS_TOPICS.values())
+               + "\n           (stampless: paired with the newest joint_states published before them)\n"
+               "ROS parameters (after --ros-args, e.g. -p flush_period_s:=0.05):\n"
+               f"  flush_rows      {FLUSH_ROWS}  send buffered rows once a series holds this many, or\n"
+               f"  flush_period_s  {FLUSH_PERIOD_FILE_S:g}    once the oldest waited this long [s, wall clock; "
+               f"{FLUSH_PERIOD_VIEWER_S:g} with\n                        --serve/--connect/--spawn]\n"
+               "  queue_depth     2000  subscription history per topic [messages]\n"
+               "Entities, timeline, blueprint, remote viewing: docs/rerun.md.")
+    p.add_argument("--save", metavar="FILE.rrd", help="write the recording to this .rrd file "
+                   "(written continuously; complete on SIGINT/SIGTERM)")
+    p.add_argument("--force", action="store_true", help="replace the --save file if it exists")
+    p.add_argument("--serve", action="store_true",
+                   help="host a gRPC server a remote viewer connects to (prints its URL)")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="interface --serve listens on (default 127.0.0.1: this host only; "
+                        "0.0.0.0 = every IPv4 interface)")
+    p.add_argument("--port", type=int, default=9876, help="TCP port of --serve (default 9876)")
+    p.add_argument("--connect", metavar="URL",
+                   help="push to a running viewer or server, e.g. rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--spawn", action="store_true", help="start a local Rerun viewer (needs a display)")
+    return p
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    args = build_parser().parse_args(argv)
+    if not (args.save or args.serve or args.connect or args.spawn):
+        raise ParameterError("no output: give --save FILE.rrd, --serve, --connect URL or --spawn")
+    if args.save:
+        path = Path(args.save)
+        if path.suffix != ".rrd":
+            raise ParameterError(f"--save {args.save!r}: the file name must end in .rrd")
+        if not path.parent.resolve().is_dir():
+            raise ConfigError(f"--save {args.save!r}: directory {str(path.parent)!r} does not exist")
+        if path.is_dir():
+            raise ConfigError(f"--save {args.save!r}: is a directory")
+        if path.exists() and not args.force:
+            raise ConfigError(f"--save {args.save!r} exists: not overwriting a recording (use --force to replace it)")
+    if not 1 <= args.port <= 65535:
+        raise ParameterError(f"--port {args.port}: must be in 1..65535")
+    try:
+        ipaddress.ip_address(args.bind)
+    except ValueError:
+        raise ParameterError(f"--bind {args.bind!r}: not an IP address (e.g. 127.0.0.1, 0.0.0.0, ::)") from None
+    if args.connect and not args.connect.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        raise ParameterError(f"--connect {args.connect!r}: expected rerun+http://HOST:PORT/proxy")
+    return args
+
+
+def check_port_free(bind: str, port: int) -> None:
+    """Fail early and clearly: the SDK's server reports a taken port only in its log, later."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind((bind, port))
+        except OSError as exc:
+            raise ConfigError(f"--serve on {bind}:{port}: cannot listen ({exc.strerror}); "
+                              f"choose another --port") from None
+
+
+def serve_url(bind: str, port: int) -> str:
+    host = bind
+    if bind in ("0.0.0.0", "::"):
+        host = "HOST"  # any of this machine's addresses
+    elif ":" in bind:
+        host = f"[{bind}]"
+    return f"rerun+http://{host}:{port}/proxy"
+
+
+def open_sinks(args, recording_id: str | None = None):
+    """A RecordingStream with the requested sinks and the default blueprint."""
+    import rerun as rr
+
+    from drillstring_sim.io import rerun_log
+
+    rec = rerun_log.open_recording(recording_id=recording_id)
+    sinks = []
+    if args.save:
+        sinks.append(rr.FileSink(str(args.save)))
+    if args.serve:
+        check_port_free(args.bind, args.port)
+        sinks.append(rr.GrpcServerSink(bind_ip=args.bind, port=args.port))
+    if args.connect:
+        sinks.append(rr.GrpcSink(args.connect))
+    if sinks:
+        rec.set_sinks(*sinks, default_blueprint=rerun_log.blueprint())
+    if args.spawn:
+        rec.spawn(default_blueprint=rerun_log.blueprint())
+    rerun_log.log_styles(rec)
+    return rec
+
+
+def main(argv: list[str] | None = None) -> int:
+    from drillstring_sim.core.errors import DrillstringError
+    from drillstring_sim.ros.node_args import parse_tool_args
+    from drillstring_sim.ros.node_runtime import init_ros, shutdown, stop_on_signals
+
+    try:
+        argv, args = parse_tool_args(parse_args, "rerun_bridge", argv)
+    except DrillstringError as exc:
+        print(f"rerun_bridge: error: {exc}", file=sys.stderr)
+        return 2
+    # Our own SIGINT/SIGTERM handling: stop spinning, take what DDS already delivered, then close.
+    status = init_ros("rerun_bridge", ["rerun_bridge", *argv])
+    if status is not None:
+        return status
+    stop, previous = stop_on_signals()
+    node = None
+    try:
+        from drillstring_sim.ros.rerun_bridge_ros import RerunBridge
+
+        # validates the ROS parameters before any file is touched
+        node = RerunBridge(viewer=bool(args.serve or args.connect or args.spawn))
+        node.attach(open_sinks(args))
+        if args.serve:
+            print(f"rerun_bridge: serving gRPC on {args.bind}:{args.port}; connect a viewer with: "
+                  f"rerun {serve_url(args.bind, args.port)}", flush=True)
+        if args.save:
+            node.get_logger().info(f"saving to {os.path.abspath(args.save)}")
+        executor = node.make_executor()
+        while not stop.is_set():
+            node.spin_once(executor, timeout_sec=0.1)
+        node.drain(executor)
+    except (DrillstringError, OSError) as exc:
+        print(f"rerun_bridge: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+        shutdown(node, previous)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

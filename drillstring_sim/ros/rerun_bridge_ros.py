@@ -1,0 +1,193 @@
+"""The Rerun bridge node class (``/drillstring/rerun_bridge``): the contract's topics, batched to Rerun.
+
+Imported by :func:`drillstring_sim.ros.rerun_bridge.main` once the arguments are parsed (this module imports
+rclpy); see that module for the behaviour, the options and :class:`~drillstring_sim.ros.rerun_bridge.FlushPolicy`.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64
+
+from drillstring_sim import interfaces
+from drillstring_sim.ros.rerun_bridge import (FLUSH_ROWS, STAMPLESS_TOPICS, FlushPolicy, default_flush_period,
+                                          validate_parameters)
+from drillstring_sim.io.rerun_log import Assembler
+
+
+class RerunBridge(Node):
+    """Subscribes to the contract's topics and forwards batches to a RecordingStream."""
+
+    def __init__(self, viewer: bool = False, **kwargs) -> None:
+        """``viewer``: a viewer watches live (--serve/--connect/--spawn): the shorter default wait."""
+        super().__init__("rerun_bridge", namespace=interfaces.NAMESPACE, **kwargs)
+        self.rec = None
+        self.received = 0
+        self.trailing = "pair"
+        rows, flush, depth = validate_parameters(  # raises ParameterError (one clear line)
+            self._param("flush_rows", FLUSH_ROWS, "send buffered rows once a series holds this many [rows]"),
+            self._param("flush_period_s", default_flush_period(viewer),
+                        "... or once the oldest buffered row waited this long [s, wall clock]"),
+            self._param("queue_depth", 2000, "subscription history per topic [messages]"))
+        self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
+        self.subs = self._subscribe(depth)
+        self._warned_js = False
+        self.policy = FlushPolicy(rows, flush)
+        # wakes the executor so a row's wait is checked on time when nothing arrives
+        self.timer = self.create_timer(min(flush, 0.1), self.maybe_flush,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _param(self, name, default, text):
+        """Declared with any type accepted: :func:`validate_parameters` checks them."""
+        return self.declare_parameter(name, default, ParameterDescriptor(description=text, dynamic_typing=True)).value
+
+    def _events(self, topic):
+        """Every subscription logs its matches (our side of the match is complete)."""
+        return SubscriptionEventCallbacks(matched=lambda status: self._on_matched(topic, status))
+
+    def _subscribe(self, depth: int) -> list:
+        """The subscriptions, each with its callback (``(subscription, callback)``, for :meth:`take_backlog`)."""
+        # BEST_AVAILABLE: reliable if every publisher is, else best effort (never incompatible).
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.BEST_AVAILABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+        subs = [(self.create_subscription(JointState, interfaces.JOINT_STATES, self._on_joint_state, qos,
+                                          event_callbacks=self._events(interfaces.JOINT_STATES)),
+                 self._on_joint_state)]
+        for quantity, (topic, kind) in STAMPLESS_TOPICS.items():
+            msg_type = Bool if kind == "bool" else Float64
+            cb = self._make_scalar_cb(quantity)
+            subs.append((self.create_subscription(msg_type, topic, cb, qos, event_callbacks=self._events(topic)),
+                         cb))
+        # stamped commands: plotted as torque_cmd / velocity_cmd, like the plain ones
+        subs.append((self.create_subscription(JointState, interfaces.JOINT_COMMAND, self._on_joint_command,
+                                              qos, event_callbacks=self._events(interfaces.JOINT_COMMAND)),
+                     self._on_joint_command))
+        return subs
+
+    def attach(self, rec):
+        self.rec = rec
+        self.get_logger().info(
+            f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
+            f"on timeline 'sim_time' (sent at {self.policy.max_rows} rows or after "
+            f"{self.policy.max_wait_s:g} s)")
+
+    def make_executor(self):
+        # rclpy's experimental EventsExecutor would be cheaper but cannot pass the message info
+        # (source timestamps) the stampless topics are paired by.
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        return executor
+
+    def take_backlog(self, limit: int = 20_000) -> int:
+        """Take every message already queued, without one executor wait per message.
+
+        The executor wakes us for the first message; at 1 kHz and more the per-message
+        wait-set rebuild of rclpy's executors would dominate, so the rest is taken
+        directly (the way ``rclpy.wait_for_message`` takes its message).
+        """
+        n = 0
+        for sub, callback in self.subs:
+            with sub.handle:
+                while n < limit:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    callback(*taken)
+                    n += 1
+        return n
+
+    def spin_once(self, executor, timeout_sec: float) -> None:
+        executor.spin_once(timeout_sec=timeout_sec)
+        self.take_backlog()
+        self.maybe_flush()
+
+    def drain(self, executor, quiet_s: float = 0.2, max_s: float = 3.0):
+        """After a stop request: take what was published before it (the backlog DDS holds).
+
+        Stops once a joint_states published after the request arrived (caught up), when
+        nothing came for ``quiet_s`` (publishers gone), or after ``max_s``.
+        """
+        stop_ns = time.time_ns()  # source timestamps are system-clock times
+        deadline = time.monotonic() + max_s
+        last, quiet_since = self.received, time.monotonic()
+        self.trailing = "drop"  # unless the stream turns out to have ended
+        while time.monotonic() < deadline:
+            if time.monotonic() - quiet_since >= quiet_s:
+                self.trailing = "pair"  # nothing more is coming: the newest state is the last
+                break
+            newest = self.assembler.newest_published_ns
+            if newest is not None and newest >= stop_ns:
+                break  # caught up with the stop request
+            self.spin_once(executor, timeout_sec=0.02)
+            if self.received != last:
+                last, quiet_since = self.received, time.monotonic()
+
+    def _on_matched(self, topic, status):
+        if status.current_count_change > 0:
+            self.get_logger().info(f"{topic}: matched {status.current_count} publisher(s)")
+        elif status.current_count_change < 0:
+            self.get_logger().info(f"{topic}: publisher gone ({status.current_count} left)")
+
+    def _on_joint_state(self, msg, info):
+        self.received += 1
+        stamp = msg.header.stamp
+        ok = self.assembler.joint_state(stamp.sec * 1_000_000_000 + stamp.nanosec, info["source_timestamp"],
+                                        msg.name, msg.position, msg.velocity, msg.effort)
+        if not ok and not self._warned_js:
+            self._warned_js = True
+            self.get_logger().warning(
+                f"{interfaces.JOINT_STATES}: message without joints {interfaces.JOINT_NAMES} "
+                f"(name={list(msg.name)}) ignored; further ones are counted silently")
+
+    def _on_joint_command(self, msg, info):
+        self.received += 1
+        command = interfaces.joint_command_value(msg.name, msg.effort, msg.velocity)
+        if command is not None:
+            self.assembler.scalar(command[0], info["source_timestamp"], command[1])
+
+    def _make_scalar_cb(self, quantity):
+        scalar = self.assembler.scalar
+
+        def callback(msg, info):
+            self.received += 1
+            scalar(quantity, info["source_timestamp"], msg.data)
+
+        return callback
+
+    def maybe_flush(self):
+        if self.rec is not None and self.policy.due(self.assembler.pending_rows()):
+            self.flush()
+
+    def flush(self, final: bool = False):
+        if self.rec is not None:
+            self.assembler.flush(self.rec, final=final, trailing=self.trailing)
+            self.policy.sent(self.assembler.pending_rows())
+
+    def close(self):
+        """Flush every buffered row and close the recording (idempotent)."""
+        if self.rec is None:
+            return
+        a = self.assembler
+        try:
+            self.flush(final=True)
+            self.rec.flush()
+        except RuntimeError as exc:  # a sink failed (e.g. the viewer went away)
+            self.get_logger().error(f"Rerun sink: {exc}")
+        self.rec.disconnect()
+        self.rec = None
+        self.get_logger().info(
+            f"closed recording: {a.rows['omega_b']} joint_states rows, "
+            + ", ".join(f"{q} {a.rows[q]}" for q in STAMPLESS_TOPICS)
+            + (f"; {a.unpaired} stampless samples before the first joint_states dropped" if a.unpaired else "")
+            + (f"; {a.bad_joint_states} joint_states without the plant's joints ignored"
+               if a.bad_joint_states else ""))

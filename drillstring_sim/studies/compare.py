@@ -1,0 +1,629 @@
+"""``drillstring compare CASE``: the same case with several controllers, judged on the same footing.
+
+Each controller runs in a closed loop with the plant node in ``lockstep``
+(deterministic: the plant integrates period k+1 only after the command
+answering state k arrived), over the topic contract of ``docs/interfaces.md``.
+The harness records the plant's ``/drillstring/joint_states`` from its own
+node and reports, per controller: time to first breakaway, settling time of the bit,
+SSI (last window and cumulative), stick-time fraction, peak and RMS motor
+torque and the energy delivered by the motor; a table on the terminal, a CSV
+and a PNG overlaying the bit velocities.
+
+Built-in controllers: ``pid`` (``pid_node``), ``softspeed``, ``ztorque``,
+``stiff-pi`` (``*_node`` of :mod:`drillstring_pid.ros.controller_node`).
+``--external 'CMD'`` runs any executable speaking the contract (it gets the
+case as a ROS parameter file in ``$DRILLSTRING_PARAMS_FILE``).
+
+Conformance, checked for every controller (the ``conformance`` column):
+
+* answers every state in lockstep: the plant never fell back for lack of a
+  command (its ``/diagnostics``: ``fallback_active``; the plant here gives up
+  waiting after ``lockstep_give_up_s`` = 3 s), every recorded state got a
+  command, the run reached its end; late answers (``late_answers``, e.g. on
+  a loaded machine) are a note, not a violation;
+* finite commands: the plant rejected no NaN/inf command (its
+  ``/diagnostics``: ``rejected_commands``);
+* respects reset: after the run the plant is reset (``~/reset``) and
+  resumed; the first ``--reset-check`` seconds must repeat the first run
+  exactly (a controller that keeps its integral across a reset does not);
+* built-in controllers also match the offline core run (same code path).
+
+``--offline`` compares the built-in controllers on the core without ROS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from drillstring_pid.controllers import CONTROLLERS, case_gains, make
+from drillstring_sim.studies.cases import NAMESPACE, case_names, load_case, parse_set
+from drillstring_sim.cli.args import ArgumentParser, number, output_dir
+from drillstring_sim.core.errors import ConfigError, ParameterError
+from drillstring_sim.ros.supervision import popen
+from drillstring_sim import interfaces as ifc
+from drillstring_sim.core import metrics as M
+
+EXECUTABLES = {"pid": "pid_node", "softspeed": "softspeed_node", "ztorque": "ztorque_node",
+               "stiff-pi": "stiff_pi_node"}
+DEFAULT_CONTROLLERS = "pid,softspeed,ztorque,stiff-pi"
+RESULT_KEYS = ("first_breakaway_s", "settling_time_bit_s", "ssi_last_window", "ssi_cumulative",
+               "stick_time_fraction", "peak_torque_nm", "rms_torque_nm", "energy_j")
+BAND_RAD_S = 0.3
+REPEAT_TOL = 1e-9  # reset check and offline match: same code, same samples → equal to round-off
+
+
+@dataclass
+class Trace:
+    """A closed-loop run sampled once per control period (SI units)."""
+
+    t: np.ndarray
+    theta_r: np.ndarray
+    omega_r: np.ndarray
+    theta_b: np.ndarray
+    omega_b: np.ndarray
+    T_m: np.ndarray
+
+    @property
+    def stuck(self) -> np.ndarray:
+        # in the stick phase the plant holds ω_b at exactly 0 (integrator.py); a slipping bit
+        # crosses zero between samples
+        return self.omega_b == 0.0
+
+    def head(self, t_max: float) -> "Trace":
+        m = self.t <= t_max + 1e-9
+        return Trace(*(getattr(self, f)[m] for f in ("t", "theta_r", "omega_r", "theta_b", "omega_b", "T_m")))
+
+
+@dataclass
+class Outcome:
+    label: str
+    trace: Trace | None = None
+    metrics: dict = field(default_factory=dict)
+    violations: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    wall_s: float = 0.0
+    checked: bool = True
+
+    @property
+    def conformance(self) -> str:
+        if not self.checked:
+            return "not checked (offline)"
+        return "ok" if not self.violations else "; ".join(self.violations)
+
+
+def trace_metrics(tr: Trace, setpoint: float | None, drive_mode: str = "torque") -> dict:
+    """The compare metrics of one trace (definitions of drillstring_sim.core.metrics)."""
+    t, stuck = tr.t, tr.stuck
+    tb = M.first_breakaway_time(t, stuck)
+    out = {"first_breakaway_s": tb,
+           "settling_time_bit_s": None if setpoint is None else M.settling_time(t, tr.omega_b, setpoint, BAND_RAD_S),
+           "stick_time_fraction": M.stick_time_fraction(t, stuck)}
+    if tb is not None:
+        _, w = M.ssi_windowed(t, tr.omega_b, 10.0, tb)
+        out["ssi_last_window"] = float(w[-1]) if w.size else None
+        _, c = M.ssi_cumulative(t, tr.omega_b, tb)
+        out["ssi_cumulative"] = float(c[-1]) if c.size else None
+    else:
+        out["ssi_last_window"] = out["ssi_cumulative"] = None
+    out["peak_torque_nm"] = float(np.max(np.abs(tr.T_m)))
+    out["rms_torque_nm"] = float(np.sqrt(np.mean(tr.T_m ** 2)))
+    d_theta = np.diff(tr.theta_r)
+    # torque drive: T_m of sample i is the command held over (i-1, i]
+    held = tr.T_m[1:] if drive_mode == "torque" else 0.5 * (tr.T_m[1:] + tr.T_m[:-1])
+    out["energy_j"] = float(np.sum(held * d_theta))
+    return out
+
+
+def offline_trace(case, name: str, duration: float) -> Trace:
+    from drillstring_sim.core.simulation import simulate
+
+    s = case.settings
+    r = simulate(case.plant, duration, drive_mode=s.drive_mode, controller=make(name, case_gains(case, name)),
+                 dt=s.period_s, max_step=s.max_step_s)
+    return Trace(r.t, r.theta_r, r.omega_r, r.theta_b, r.omega_b, r.T_m)
+
+
+# -- processes -------------------------------------------------------------------
+def _executable(name: str) -> str:
+    here = Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    import shutil
+
+    found = shutil.which(name)
+    if not found:
+        raise ConfigError(f"executable {name!r} not found (run `make setup`)")
+    return found
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if proc.poll() is not None:
+            break
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            break
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.poll()
+
+
+def write_params(case, path: Path, duration: float, controllers) -> None:
+    """The case as one ROS parameter file: plant in lockstep pausing at ``duration``, controller sections."""
+    doc = {}
+    for section, values in case.sections.items():
+        if section == "run":
+            continue
+        doc[f"{NAMESPACE}/{section}"] = {"ros__parameters": dict(values)}
+    plant = doc.setdefault(f"{NAMESPACE}/plant", {"ros__parameters": {}})["ros__parameters"]
+    plant.update(clock_mode="lockstep", pause_at_s=float(duration), expect_controller=True,
+                 lockstep_give_up_s=LOCKSTEP_GIVE_UP_S)
+    for name in controllers:
+        if name == "pid":
+            continue
+        gains = case_gains(case, name)
+        section = CONTROLLERS[name][2]
+        defaults = type(gains)()
+        values = {}
+        for key in type(gains).names():
+            v = getattr(gains, key)
+            if v != getattr(defaults, key) or key == "setpoint_rad_s":
+                values[key] = ("inf" if v > 0 else "-inf") if isinstance(v, float) and math.isinf(v) else v
+        doc[f"{NAMESPACE}/{section}"] = {"ros__parameters": values}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+
+
+LOCKSTEP_GIVE_UP_S = 3.0  # a controller silent this long in lockstep is judged gone (plant falls back)
+
+
+class Harness:
+    """The harness's own ROS node: records states (raw, decoded afterwards), calls the plant's services.
+
+    A lockstep run goes as fast as plant and controller can exchange messages; the harness
+    must not fall behind the plant's publisher history, so its callback only keeps the
+    serialized message (decoded after the run) and it spins the events executor.
+    """
+
+    def __init__(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_srvs.srv import Trigger
+
+        from drillstring_sim.ros.node_runtime import make_executor
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("compare_harness", namespace=NAMESPACE, context=self.context)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.raw: list[bytes] = []
+        self._decoded: dict[float, tuple] = {}
+        self._JointState = JointState
+        self._pos = 0
+        self._latest = -math.inf
+        self.node.create_subscription(JointState, ifc.JOINT_STATES, self._on_raw, qos, raw=True)
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.diagnostics: list[dict] = []  # the plant's status values, in arrival order
+        self.node.create_subscription(DiagnosticArray, ifc.DIAGNOSTICS, self._on_diag, qos)
+        self.clients = {n: self.node.create_client(Trigger, f"{NAMESPACE}/{ifc.PLANT_NODE}/{n}")
+                        for n in ("reset", "resume", "pause")}
+        self._Trigger = Trigger
+        self.executor = make_executor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            if st.name == f"{NAMESPACE}/{ifc.PLANT_NODE}":
+                self.diagnostics.append({kv.key: kv.value for kv in st.values})
+
+    def plant_report(self, duration: float, timeout: float = 3.0) -> dict:
+        """What the plant's /diagnostics said over the run: the last status (waiting up to ``timeout`` for one
+        published at the end) and the simulated time the fallback was first seen active (None: never)."""
+        def final():
+            d = self.diagnostics
+            return bool(d) and float(d[-1].get("sim_time_s", "0")) >= duration - 1e-9
+        deadline = time.monotonic() + timeout
+        while not final() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        diags = list(self.diagnostics)
+        fell_back = next((float(d["sim_time_s"]) for d in diags if d.get("fallback_active") == "true"), None)
+        return {"last": diags[-1] if diags else {}, "fell_back_at": fell_back}
+
+    def _on_raw(self, data: bytes) -> None:
+        self.raw.append(data)  # list.append is atomic; decoding happens in the main thread
+
+    def _decode(self) -> dict[float, tuple]:
+        from rclpy.serialization import deserialize_message
+
+        raw = self.raw
+        end = len(raw)
+        for data in raw[self._pos:end]:
+            msg = deserialize_message(data, self._JointState)
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            try:
+                names = list(msg.name)
+                ir, ib = names.index(ifc.JOINT_NAMES[0]), names.index(ifc.JOINT_NAMES[1])
+                row = (msg.position[ir], msg.velocity[ir], msg.position[ib], msg.velocity[ib], msg.effort[ir])
+            except (ValueError, IndexError):
+                continue
+            self._decoded[round(t, 9)] = row
+            self._latest = max(self._latest, t)
+        self._pos = end
+        return self._decoded
+
+    def clear(self):
+        self.diagnostics = []
+        self.raw = []
+        self._pos = 0
+        self._decoded = {}
+        self._latest = -math.inf
+
+    def latest_t(self) -> float:
+        self._decode()
+        return self._latest
+
+    def trace(self) -> Trace:
+        items = sorted(self._decode().items())
+        arr = np.array([(t, *row) for t, row in items], dtype=float).reshape(-1, 6)
+        return Trace(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], arr[:, 5])
+
+    def call(self, name: str, timeout: float = 10.0) -> bool:
+        client = self.clients[name]
+        if not client.wait_for_service(timeout_sec=timeout):
+            return False
+        future = client.call_async(self._Trigger.Request())
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return bool(future.done() and future.result() is not None and future.result().success)
+
+    def close(self):
+        self._stop.set()
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _wait(cond, timeout: float, procs) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        if any(p.poll() is not None for p in procs):
+            return bool(cond())
+        time.sleep(0.02)
+    return False
+
+
+def stamp_findings(diagnostics: dict, notes: list[str]) -> list[str]:
+    """Conformance of the command stamps, from the plant's /diagnostics: violations (notes appended to ``notes``).
+
+    A stamped command (``/drillstring/joint_command``) must carry the stamp of the state it answers: a stamp of
+    no published state (``ignored_commands_future``) is a violation; answers to re-sent copies that came after
+    the step (``ignored_commands_stale``) are normal. Plain Float64 answers are paired by arrival: a note.
+    """
+    violations = []
+    future = int(diagnostics.get("ignored_commands_future", "0") or 0)
+    if future:
+        violations.append(f"{future} command(s) stamped with a time of no published state (the stamp must be "
+                          f"the header.stamp of the joint_states answered)")
+    plain = int(diagnostics.get("plain_answers", "0") or 0)
+    if plain:
+        notes.append(f"{plain} state(s) answered with unstamped Float64 commands (paired by arrival; publish "
+                     f"{ifc.JOINT_COMMAND} for exact pairing)")
+    return violations
+
+
+def run_lockstep(case, label: str, argv: list[str], duration: float, params: Path, log_dir: Path,
+                 harness: Harness, *, reset_check_s: float, timeout_s: float) -> Outcome:
+    """One controller process against a lockstep plant; trace plus conformance findings."""
+    out = Outcome(label)
+    env = dict(os.environ, DRILLSTRING_PARAMS_FILE=str(params), PYTHONUNBUFFERED="1")
+    logs = {n: open(log_dir / f"{label}-{n}.log", "w+b") for n in ("controller", "plant")}
+    procs = []
+    dt = case.settings.period_s
+    t0 = time.monotonic()
+    harness.clear()
+    try:
+        # plant first: in lockstep it re-publishes state 0 until a controller answers, so the
+        # harness is matched (has state 0) before the controller starts and the run flies
+        # each in its own process group (stopped as a group), with the parent-death signal: a compare
+        # that dies (SIGKILL) takes them along (drillstring_sim.ros.supervision)
+        plant = popen([_executable("plant_node"), "--ros-args", "--params-file", str(params)],
+                      env=env, stdout=logs["plant"], stderr=subprocess.STDOUT,
+                      stdin=subprocess.DEVNULL, start_new_session=True)
+        procs.append(plant)
+        seen = _wait(lambda: harness.latest_t() >= 0.0, timeout_s, procs)
+        ctrl = popen(argv, env=env, stdout=logs["controller"], stderr=subprocess.STDOUT,
+                     stdin=subprocess.DEVNULL, start_new_session=True)
+        procs.append(ctrl)
+        done = seen and _wait(lambda: harness.latest_t() >= duration - 1e-9, timeout_s, procs)
+        if not done:
+            last = harness.latest_t()
+            why = "exited" if ctrl.poll() is not None else "stalled"
+            out.violations.append(f"run did not reach t={duration:g} s (controller {why}; "
+                                  f"last state t={last:.3f} s)" if math.isfinite(last) else
+                                  f"no state received (controller {why})")
+        time.sleep(0.2)  # let the answer to the final state arrive before counting
+        report = harness.plant_report(duration)
+        trace = harness.trace()
+        out.trace = trace
+        n_states = len(trace.t)
+        expected = int(round(duration / dt)) + 1
+        if done and n_states < expected:
+            out.notes.append(f"harness recorded {n_states} of {expected} states")
+        if done and reset_check_s > 0 and ctrl.poll() is None:
+            harness.clear()
+            if harness.call("reset") and harness.call("resume"):
+                target = min(reset_check_s, duration)
+                if _wait(lambda: harness.latest_t() >= target - 1e-9, timeout_s, procs):
+                    harness.call("pause")
+                    again = harness.trace()
+                    first = trace.head(target)
+                    n = min(len(first.t), len(again.t))
+                    if n < 2 or not np.array_equal(again.t[:n], first.t[:n]):
+                        out.violations.append("after ~/reset the run did not restart from t=0")
+                        diff = np.zeros(1)
+                    else:
+                        scale = max(1.0, float(np.max(np.abs(first.T_m[:n]))))
+                        diff = np.abs(again.omega_b[:n] - first.omega_b[:n]) + \
+                            np.abs(again.T_m[:n] - first.T_m[:n]) / scale
+                    if np.max(diff) > REPEAT_TOL:
+                        k = int(np.argmax(diff > REPEAT_TOL))
+                        out.violations.append(f"does not respect reset: after ~/reset the run differs from "
+                                              f"t={again.t[k]:.2f} s on (T_m {again.T_m[k]:.6g} vs "
+                                              f"{first.T_m[k]:.6g} N·m)")
+                else:
+                    out.violations.append("after ~/reset the loop did not run again")
+            else:
+                out.notes.append("plant ~/reset or ~/resume not available: reset not checked")
+        if ctrl.poll() is not None and ctrl.returncode not in (0, -signal.SIGINT):
+            out.violations.append(f"controller exited with status {ctrl.returncode}")
+    finally:
+        # the plant goes first: a plant outliving its controller would report it lost
+        for p in procs:
+            _stop(p)
+        for f in logs.values():
+            f.close()
+    # the plant's /diagnostics are the authority on lockstep answers (the harness may miss early commands)
+    last = report["last"]
+    if report["fell_back_at"] is not None:
+        out.violations.insert(0, f"missed a state in lockstep (no answer for {LOCKSTEP_GIVE_UP_S:g} s: "
+                                 f"the plant fell back, seen at t={report['fell_back_at']:.2f} s)")
+    elif int(last.get("late_answers", "0")):
+        out.notes.append(f"{last['late_answers']} late answer(s) in lockstep (waited for; loaded machine?)")
+    if int(last.get("rejected_commands", "0")):
+        out.violations.append(f"non-finite command(s): the plant rejected {last['rejected_commands']}")
+    out.violations.extend(stamp_findings(last, out.notes))
+    if not last:
+        out.notes.append("no /diagnostics heard from the plant: fallback and rejected commands not checked")
+    out.wall_s = time.monotonic() - t0
+    return out
+
+
+# -- report ----------------------------------------------------------------------
+def _fmt(v, width=0) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def table(outcomes: list[Outcome]) -> str:
+    cols = ["controller", *RESULT_KEYS, "conformance"]
+    rows = [[o.label, *(_fmt(o.metrics.get(k)) for k in RESULT_KEYS), o.conformance] for o in outcomes]
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+    lines = ["  ".join(c.ljust(w) if i in (0, len(cols) - 1) else c.rjust(w)
+                       for i, (c, w) in enumerate(zip(cols, widths)))]
+    for r in rows:
+        lines.append("  ".join(v.ljust(w) if i in (0, len(cols) - 1) else v.rjust(w)
+                               for i, (v, w) in enumerate(zip(r, widths))))
+    return "\n".join(lines)
+
+
+def write_csv(path: Path, outcomes: list[Outcome]) -> None:
+    import csv
+
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["controller", *RESULT_KEYS, "conformance", "notes"])
+        for o in outcomes:
+            w.writerow([o.label, *("" if o.metrics.get(k) is None else f"{o.metrics[k]:.10g}" for k in RESULT_KEYS),
+                        o.conformance, "; ".join(o.notes)])
+    os.replace(tmp, path)
+
+
+def plot(path: Path, outcomes: list[Outcome], setpoint: float | None, title: str) -> None:
+    from drillstring_sim.io.plots import _pyplot
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True, constrained_layout=True)
+    for o in outcomes:
+        if o.trace is None or not len(o.trace.t):
+            continue
+        axes[0].plot(o.trace.t, o.trace.omega_b, lw=1.0, label=o.label)
+        axes[1].plot(o.trace.t, o.trace.T_m, lw=1.0, label=o.label)
+    if setpoint is not None:
+        axes[0].axhline(setpoint, color="0.4", ls="--", lw=0.8, label=f"setpoint {setpoint:g} rad/s")
+    axes[0].set_ylabel("bit velocity ω_b [rad/s]")
+    axes[1].set_ylabel("motor torque T_m [N·m]")
+    axes[1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# -- command line ------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    ap = ArgumentParser(
+        prog="drillstring compare",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run one case with several controllers in lockstep with the plant node (over ROS 2 "
+                    "topics) and compare them: breakaway, settling, SSI, stick time, torque, energy, "
+                    "and each controller's conformance to the topic contract.",
+        epilog="examples:\n"
+               "  drillstring compare fig12\n"
+               "  drillstring compare fig12 --controllers softspeed,stiff-pi --set setpoint_rad_s=5\n"
+               "  drillstring compare fig12 --controllers stiff-pi --external 'python3 my_controller.py'\n"
+               "  drillstring compare fig12 --offline          (built-in controllers on the core, no ROS)\n"
+               "\nAn external controller subscribes /drillstring/joint_states (sensor_msgs/JointState) and\n"
+               "publishes one stamped command per state on /drillstring/joint_command (sensor_msgs/JointState,\n"
+               "joint turntable, effort [N·m], header.stamp of the state) or a std_msgs/Float64 on\n"
+               "/drillstring/turntable/torque_cmd [N·m]; the case\n"
+               "is in the ROS parameter file $DRILLSTRING_PARAMS_FILE.\n"
+               "\ncases: " + ", ".join(case_names()))
+    ap.add_argument("case", metavar="CASE|FILE.yaml")
+    ap.add_argument("--controllers", default=DEFAULT_CONTROLLERS, metavar="A,B,...",
+                    help=f"built-in controllers, comma separated (default {DEFAULT_CONTROLLERS}; '' for none)")
+    ap.add_argument("--external", action="append", default=[], metavar="CMD",
+                    help="an executable speaking the topic contract (repeatable; LABEL=CMD names it)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="case override, e.g. setpoint_rad_s=5, W_ob=9e4, softspeed.K_p=400")
+    ap.add_argument("--duration", type=number("seconds"), metavar="S", help="simulated seconds (default: the case's)")
+    ap.add_argument("--out", type=output_dir, default="compare", metavar="DIR",
+                    help="output directory (default ./compare)")
+    ap.add_argument("--offline", action="store_true", help="run the built-in controllers on the core, no ROS")
+    ap.add_argument("--reset-check", type=number("seconds"), default=3.0, metavar="S",
+                    help="simulated seconds re-run after ~/reset to check the controller resets (0: skip)")
+    ap.add_argument("--domain-id", type=number(integer=True), metavar="N",
+                    help="ROS_DOMAIN_ID for the harness and its processes (default: $ROS_DOMAIN_ID); use a "
+                         "domain no other plant is running in")
+    ap.add_argument("--timeout", type=number("seconds"), default=120.0, metavar="S",
+                    help="wall-clock limit per run before the controller is declared stalled")
+    return ap
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    for n in names:
+        if n not in CONTROLLERS:
+            raise ParameterError(f"--controllers: unknown controller {n!r} (known: {', '.join(CONTROLLERS)})")
+    if len(set(names)) != len(names):
+        raise ParameterError("--controllers: a controller is given twice")
+    externals = []
+    for i, text in enumerate(args.external):
+        label, sep, cmd = text.partition("=")
+        if not sep or " " in label or not label:
+            label, cmd = f"external{i + 1 if len(args.external) > 1 else ''}", text
+        try:
+            argv_ext = shlex.split(cmd)
+        except ValueError as exc:
+            raise ParameterError(f"--external {text!r}: {exc}") from None
+        if not argv_ext:
+            raise ParameterError("--external: empty command")
+        externals.append((label, argv_ext))
+    if not names and not externals:
+        raise ParameterError("nothing to compare: give --controllers and/or --external")
+    if args.offline and externals:
+        raise ParameterError("--offline runs the built-in controllers only (no --external)")
+    for opt, v, lo in (("--duration", args.duration, 0.0), ("--timeout", args.timeout, 0.0)):
+        if v is not None and not (math.isfinite(v) and v > lo):
+            raise ParameterError(f"{opt} {v!r}: must be a number > 0")
+    if not (math.isfinite(args.reset_check) and args.reset_check >= 0):
+        raise ParameterError(f"--reset-check {args.reset_check!r}: must be >= 0 s")
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= 232:
+            raise ParameterError(f"--domain-id {args.domain_id}: expected 0-232")
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+    case = load_case(args.case, parse_set(args.set))
+    if case.settings.drive_mode != "torque":
+        raise ParameterError(f"case {case.name}: drive_mode={case.settings.drive_mode!r}: controllers command "
+                             f"the turntable torque (use a torque-driven case, e.g. fig12)")
+    for n in names:
+        case_gains(case, n)  # validate every controller's section before starting anything
+    duration = case.duration_s if args.duration is None else args.duration
+    setpoint = case.pid.setpoint_rad_s
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    outcomes: list[Outcome] = []
+    if args.offline:
+        for n in names:
+            t0 = time.monotonic()
+            o = Outcome(n, offline_trace(case, n, duration), checked=False)
+            o.wall_s = time.monotonic() - t0
+            outcomes.append(o)
+    else:
+        def partial(done):  # after every controller: an interrupted comparison keeps its results
+            for o in done:
+                if o.trace is not None and len(o.trace.t) > 1 and not o.metrics:
+                    o.metrics = trace_metrics(o.trace, setpoint)
+            write_csv(out_dir / "compare.csv", done)
+
+        outcomes = _run_ros(case, names, externals, duration, out_dir, args, partial)
+    for o in outcomes:
+        if o.trace is not None and len(o.trace.t) > 1 and not o.metrics:
+            o.metrics = trace_metrics(o.trace, setpoint)
+    print(f"compare {case.name}: {case.description}")
+    print(f"  {duration:g} s at {case.settings.rate_hz:g} Hz, setpoint {setpoint:g} rad/s, "
+          f"{'offline core' if args.offline else 'lockstep over ROS 2 topics'}")
+    print(table(outcomes))
+    for o in outcomes:
+        for note in o.notes:
+            print(f"  note {o.label}: {note}")
+    csv_path, png_path = out_dir / "compare.csv", out_dir / "compare.png"
+    write_csv(csv_path, outcomes)
+    plot(png_path, outcomes, setpoint, f"{case.name}: {case.description}")
+    print(f"wrote {csv_path}\nwrote {png_path}")
+    return 0 if all(not o.violations for o in outcomes) else 1
+
+
+def _run_ros(case, names, externals, duration, out_dir, args, on_outcome=None) -> list[Outcome]:
+    params = out_dir / "params.yaml"
+    write_params(case, params, duration, names)
+    log_dir = out_dir / "logs"
+    log_dir.mkdir(exist_ok=True)
+    runs = [(n, [_executable(EXECUTABLES[n]), "--ros-args", "--params-file", str(params)]) for n in names]
+    runs += externals
+    for _, argv in externals:
+        import shutil
+
+        if not (shutil.which(argv[0]) or Path(argv[0]).exists()):
+            raise ConfigError(f"--external: executable {argv[0]!r} not found")
+    harness = Harness()
+    outcomes = []
+    try:
+        for label, argv in runs:
+            print(f"  running {label} ...", flush=True)
+            o = run_lockstep(case, label, argv, duration, params, log_dir, harness,
+                             reset_check_s=args.reset_check, timeout_s=args.timeout)
+            if label in names and o.trace is not None and len(o.trace.t) > 1:
+                ref = offline_trace(case, label, duration)
+                _, i_ref, i_run = np.intersect1d(np.round(ref.t, 9), np.round(o.trace.t, 9), return_indices=True)
+                gap = float(np.max(np.abs(ref.omega_b[i_ref] - o.trace.omega_b[i_run]))) if i_ref.size else math.inf
+                if gap > REPEAT_TOL:
+                    o.violations.append(f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s)")
+            outcomes.append(o)
+            if on_outcome is not None:
+                on_outcome(outcomes)
+    finally:
+        harness.close()
+    return outcomes

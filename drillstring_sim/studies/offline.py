@@ -1,0 +1,30 @@
+"""Run a :class:`~drillstring_sim.studies.cases.Case` offline on the core (no ROS)."""
+
+from __future__ import annotations
+
+from drillstring_pid import controllers
+from drillstring_sim.studies.cases import Case
+from drillstring_sim.core.metrics import summarize
+from drillstring_sim.core.simulation import SimulationResult, simulate
+
+
+def make_controller(case: Case):
+    """The case's controller as a ``(t, y) -> u`` callable, or ``None`` for open loop."""
+    if case.controller == "none":
+        return None
+    return controllers.make(case.controller, controllers.case_gains(case, case.controller))
+
+
+def simulate_case(case: Case, duration_s: float | None = None) -> SimulationResult:
+    """Simulate ``case`` at its control rate ``rate_hz`` for its (or the given) duration."""
+    s = case.settings
+    return simulate(case.plant, case.duration_s if duration_s is None else duration_s,
+                    drive_mode=s.drive_mode, command=s.open_loop_command,
+                    controller=make_controller(case), dt=s.period_s, max_step=s.max_step_s)
+
+
+def case_metrics(case: Case, result: SimulationResult) -> dict:
+    """:func:`~drillstring_sim.core.metrics.summarize` of a result, with the PID setpoint when used."""
+    setpoint = None if case.controller == "none" else case.pid.setpoint_rad_s
+    return summarize(result.t, result.omega_r, result.omega_b, result.theta_br, result.omega_br,
+                     result.stuck, setpoint_rad_s=setpoint)

@@ -1,0 +1,127 @@
+"""The import rules of docs/architecture.md, checked on the sources by an AST walk.
+
+Every module of the two packages belongs to one layer; a layer may import
+only the layers listed for it.  Imports inside functions count too (a lazy
+import is still a dependency).  The pure layers also import no ROS, Rerun or
+MCAP package at all, so they run in a notebook on a machine without ROS.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: module prefix → layer (longest prefix wins)
+LAYER_OF = {
+    "drillstring_sim.core": "core",
+    "drillstring_pid": "control",
+    "drillstring_pid.ros": "control_ros",
+    "drillstring_sim.interfaces": "interfaces",
+    "drillstring_sim.cli.args": "args",
+    "drillstring_sim.io": "io",
+    "drillstring_sim.ros": "ros",
+    "drillstring_sim.studies": "studies",
+    "drillstring_sim.cli": "cli",
+    "drillstring_sim": "package",
+}
+#: layer → the layers it may import (its own always)
+MAY_IMPORT = {
+    "core": set(),
+    "control": {"core"},
+    "interfaces": set(),
+    "args": set(),
+    "io": {"core", "interfaces", "args"},
+    "ros": {"core", "interfaces", "args", "io"},
+    "control_ros": {"core", "control", "interfaces", "args", "ros"},
+    "studies": {"core", "control", "interfaces", "args", "io", "ros", "control_ros"},
+    "cli": {"core", "control", "interfaces", "args", "io", "ros", "control_ros", "studies"},
+    "package": set(),
+}
+#: third-party roots the pure layers never import
+ROS_AND_FILES = {"rclpy", "rosidl_runtime_py", "std_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs",
+                 "std_srvs", "builtin_interfaces", "rcl_interfaces", "launch", "launch_ros", "rerun", "mcap",
+                 "mcap_ros2"}
+PURE = {"core", "control", "interfaces", "args"}
+#: modules of the ROS layer that are pure protocol logic (tested with a fake clock): no ROS import either
+PURE_MODULES = {"drillstring_sim.ros.plant_loop", "drillstring_sim.ros.supervision"}
+
+
+def layer_of(module: str) -> str | None:
+    best = max((p for p in LAYER_OF if module == p or module.startswith(p + ".")), key=len, default=None)
+    return LAYER_OF[best] if best else None
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for root in ("drillstring_sim", "drillstring_pid"):
+        for path in sorted((REPO / root).rglob("*.py")):
+            parts = list(path.relative_to(REPO).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            out[".".join(parts)] = path
+    return out
+
+
+def imports(path: Path, module: str) -> list[tuple[int, str]]:
+    """(line, imported module) of every import statement in ``path``, relative ones resolved."""
+    found = []
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+            found.append((node.lineno, base))
+            found += [(node.lineno, f"{base}.{a.name}") for a in node.names if f"{base}.{a.name}" in MODULES]
+    return found
+
+
+MODULES = modules()
+
+
+def test_every_module_has_a_layer():
+    assert MODULES, "no modules found"
+    assert [m for m in MODULES if layer_of(m) is None] == []
+    for layer in ("core", "control", "control_ros", "interfaces", "io", "ros", "studies", "cli"):
+        assert any(layer_of(m) == layer for m in MODULES), f"layer {layer} has no module"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_follow_the_layers(module):
+    layer = layer_of(module)
+    allowed = MAY_IMPORT[layer] | {layer, "package"}
+    bad = []
+    for line, name in imports(MODULES[module], module):
+        root = name.split(".")[0]
+        if root in ("drillstring_sim", "drillstring_pid"):
+            target = layer_of(name)
+            if target not in allowed:
+                bad.append(f"line {line}: {name} ({target} layer; {layer} may import {sorted(allowed)})")
+        elif (layer in PURE or module in PURE_MODULES) and root in ROS_AND_FILES:
+            bad.append(f"line {line}: {name} (the {layer} layer imports no ROS, Rerun or MCAP package)")
+    assert bad == [], f"{module}:\n  " + "\n  ".join(bad)
+
+
+def test_no_import_cycle_between_the_packages():
+    """drillstring_pid (controllers) never imports the plant side beyond the core, so no cycle is possible."""
+    for module, path in MODULES.items():
+        if layer_of(module) == "control":
+            for line, name in imports(path, module):
+                assert not name.startswith("drillstring_sim.") or layer_of(name) == "core", (module, line, name)
+
+
+def test_the_checker_sees_a_violation(tmp_path):
+    """A core module importing a controller, and one importing rclpy lazily, are both reported."""
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    import rclpy\n    from drillstring_pid import controllers\n")
+    found = imports(bad, "drillstring_sim.core.bad")
+    assert (2, "rclpy") in found and (3, "drillstring_pid") in found
+    assert layer_of("drillstring_pid.controllers") == "control" not in MAY_IMPORT["core"]
+    assert layer_of("drillstring_pid.ros.controller_node") == "control_ros"
+    assert layer_of("drillstring_sim.cli.args") == "args" and layer_of("drillstring_sim.cli.main") == "cli"
