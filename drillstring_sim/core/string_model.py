@@ -1,0 +1,306 @@
+"""Distributed torsional drill string: geometry → N lumped elements (numpy, no ROS).
+
+The string is a chain of ``N + 1`` nodes joined by ``N`` torsional elements
+(spring and dashpot in parallel).  Node 0 is the top drive, node ``N`` the
+bit (the end of the BHA); each node may also be damped to the ground (the
+drilling fluid).  With ``θ_i``, ``ω_i`` the node angles and speeds and
+``τ_e = k_e·(θ_e − θ_{e+1}) + c_e·(ω_e − ω_{e+1})`` the torque element ``e``
+carries::
+
+    J_i·dω_i/dt = τ_{i−1} − τ_i − d_i·ω_i  (+ T_m at node 0, − T_fb at node N)
+
+With ``N = 1`` this is the paper's eq. 1 (``J_r, J_b = J_0, J_1``,
+``k, c = k_0, c_0``, ``c_r, c_b = d_0, d_1``); :func:`string_from_plant`
+builds exactly that chain from a :class:`PlantParameters`.
+
+:func:`discretize` builds the chain from the geometry of
+:class:`StringParameters`: a drill-pipe and a BHA section, each cut into
+elements in proportion to its length (at least one each).  An element of
+length ``l_e`` in a section of polar moment ``J_p = π/32·(OD⁴ − ID⁴)`` has
+
+* stiffness ``k_e = G·J_p/l_e``,
+* inertia ``ρ·J_p·l_e``, half lumped at each of its end nodes,
+* material (Kelvin-Voigt) damping ``c_e = η·k_e`` (``kelvin_voigt_s = η``),
+* drilling-fluid damping ``d_l·l_e`` (``d_l`` per metre), half to each end node.
+
+The top node adds ``J_td`` and ``top_damping_nm_s_rad``, the bit node
+``J_bit_kg_m2`` and ``bit_damping_nm_s_rad``.  The bit friction (eq. 3)
+takes its parameters (``W_ob``, ``R_b`` and the friction coefficients) from
+``StringParameters.plant``, a :class:`PlantParameters`; the law itself is
+:mod:`drillstring_sim.core.friction`'s.  See ``docs/string-model.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping, NamedTuple
+
+import numpy as np
+
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.validation import as_number, choice, invalid, reject_unknown, require, require_below
+
+#: ``model``: the paper's two inertias (eq. 1, Table 1) or the discretised string
+MODELS = ("lumped2", "string")
+
+#: field → what it is [unit], for messages
+LABELS = {
+    "n_elements": "number of elements [1]",
+    "pipe_length_m": "drill-pipe length [m]",
+    "pipe_od_m": "drill-pipe outer diameter [m]",
+    "pipe_id_m": "drill-pipe inner diameter [m]",
+    "bha_length_m": "BHA length [m]",
+    "bha_od_m": "BHA outer diameter [m]",
+    "bha_id_m": "BHA inner diameter [m]",
+    "G_pa": "shear modulus [Pa]",
+    "rho_kg_m3": "density [kg/m³]",
+    "J_td": "top-drive moment of inertia [kg·m²]",
+    "J_bit_kg_m2": "moment of inertia lumped at the bit [kg·m²]",
+    "top_damping_nm_s_rad": "viscous damping at the top drive [N·m·s/rad]",
+    "bit_damping_nm_s_rad": "viscous damping lumped at the bit [N·m·s/rad]",
+    "pipe_damping_nm_s_rad_m": "drilling-fluid damping along the pipe [N·m·s/rad per m]",
+    "bha_damping_nm_s_rad_m": "drilling-fluid damping along the BHA [N·m·s/rad per m]",
+    "kelvin_voigt_s": "material (Kelvin-Voigt) damping time [s]",
+}
+
+INCH = 0.0254  # m
+
+
+@dataclass(frozen=True)
+class StringParameters:
+    """Validated, immutable parameters of the torsional string (SI units in the names).
+
+    Defaults: a 3 km string of 5" drill pipe (4.276" bore) over 200 m of
+    6.5" x 2.8" drill collars, steel, with the paper's top inertia and
+    turntable damping (``J_td = J_r``, ``top_damping = c_r``) and the paper's
+    bit (``plant``: W_ob, R_b and friction of Table 1).  ``model="lumped2"``
+    means the paper's 2-DOF model with ``plant`` as it is (the geometry is
+    then not used).  ``bha_length_m = 0`` leaves the BHA out (the bit is then
+    ``J_bit_kg_m2`` plus half the last pipe element).
+    """
+
+    model: str = "string"
+    n_elements: int = 200
+    pipe_length_m: float = 3000.0
+    pipe_od_m: float = 5.0 * INCH
+    pipe_id_m: float = 4.276 * INCH
+    bha_length_m: float = 200.0
+    bha_od_m: float = 6.5 * INCH
+    bha_id_m: float = 2.8 * INCH
+    G_pa: float = 79.6e9
+    rho_kg_m3: float = 7850.0
+    J_td: float = 2122.0
+    J_bit_kg_m2: float = 0.0
+    top_damping_nm_s_rad: float = 325.0
+    bit_damping_nm_s_rad: float = 0.0
+    pipe_damping_nm_s_rad_m: float = 0.01
+    bha_damping_nm_s_rad_m: float = 0.01
+    kelvin_voigt_s: float = 0.0
+    #: the bit's friction parameters (W_ob, R_b, friction coefficients); with model="lumped2" the whole model
+    plant: PlantParameters = PlantParameters()
+
+    def __post_init__(self) -> None:
+        choice("model", self.model, MODELS)
+        n = self.n_elements
+        if isinstance(n, bool) or not isinstance(n, (int, float)) or not (
+                isinstance(n, int) or (math.isfinite(n) and n == int(n))):
+            raise invalid("n_elements", n, f"expected an integer ({LABELS['n_elements']})")
+        object.__setattr__(self, "n_elements", int(n))
+        if self.n_elements < 1:
+            raise invalid("n_elements", self.n_elements, f"must be >= 1 ({LABELS['n_elements']})")
+        for name in LABELS:
+            if name != "n_elements":
+                object.__setattr__(self, name, as_number(name, getattr(self, name), LABELS[name], nan=True))
+                require(self, (name,), "finite", LABELS)
+        require(self, ("pipe_length_m", "pipe_od_m", "bha_od_m", "G_pa", "rho_kg_m3", "J_td"), "> 0", LABELS)
+        require(self, ("pipe_id_m", "bha_id_m", "bha_length_m", "J_bit_kg_m2", "top_damping_nm_s_rad",
+                       "bit_damping_nm_s_rad", "pipe_damping_nm_s_rad_m", "bha_damping_nm_s_rad_m",
+                       "kelvin_voigt_s"), ">= 0", LABELS)
+        require_below(self, "pipe_id_m", "pipe_od_m")
+        require_below(self, "bha_id_m", "bha_od_m")
+        if not isinstance(self.plant, PlantParameters):
+            raise invalid("plant", self.plant, "expected a PlantParameters")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The string's own fields (without ``plant``)."""
+        return tuple(f.name for f in fields(cls) if f.name != "plant")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], *, base: "StringParameters | None" = None) -> "StringParameters":
+        """Build from one flat mapping: the string's fields and :class:`PlantParameters`' names (into ``plant``)."""
+        plant_names = PlantParameters.names()
+        reject_unknown("string parameter", values, cls.names() + plant_names)
+        base = base if base is not None else cls()
+        plant = base.plant.replace(**{k: v for k, v in values.items() if k in plant_names})
+        return dataclasses.replace(base, plant=plant, **{k: v for k, v in values.items() if k not in plant_names})
+
+    def replace(self, **changes: Any) -> "StringParameters":
+        return self.from_mapping(changes, base=self)
+
+
+class Section(NamedTuple):
+    """One uniform piece of the string and the elements it was cut into."""
+
+    name: str
+    length_m: float
+    od_m: float
+    id_m: float
+    n_elements: int
+
+    @property
+    def polar_m4(self) -> float:
+        return polar_moment_m4(self.od_m, self.id_m)
+
+
+@dataclass(frozen=True, eq=False)
+class StringModel:
+    """The discretised string: node and element arrays (SI units).
+
+    ``J``, ``d``: inertia [kg·m²] and ground damping [N·m·s/rad] of the
+    ``N + 1`` nodes (0 = top drive, N = bit); ``k``, ``c``: stiffness
+    [N·m/rad] and damping [N·m·s/rad] of the ``N`` elements (element ``e``
+    joins nodes ``e`` and ``e + 1``); ``plant`` holds the bit's friction
+    parameters (:func:`drillstring_sim.core.friction.friction_law` of it).
+    ``z_m``: node depths from the top [m] and ``sections`` the geometry, or
+    None for a chain built from lumped parameters.
+    """
+
+    J: np.ndarray
+    k: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    plant: PlantParameters
+    z_m: np.ndarray | None = None
+    sections: tuple[Section, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("J", "k", "c", "d"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        n = len(self.k)
+        if n < 1 or self.J.shape != (n + 1,) or self.c.shape != (n,) or self.d.shape != (n + 1,):
+            raise ValueError(f"StringModel: J and d need N + 1 entries, k and c N >= 1 (got {len(self.J)}, "
+                             f"{len(self.d)}, {n}, {len(self.c)})")
+        if not (np.all(self.J > 0) and np.all(self.k > 0) and np.all(self.c >= 0) and np.all(self.d >= 0)):
+            raise ValueError("StringModel: J and k must be > 0, c and d >= 0")
+
+    @property
+    def n_elements(self) -> int:
+        return len(self.k)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.J)
+
+
+def polar_moment_m4(od_m: float, id_m: float) -> float:
+    """Polar second moment of area of a tube, π/32·(OD⁴ − ID⁴) [m⁴]."""
+    return math.pi / 32.0 * (od_m**4 - id_m**4)
+
+
+def allocate_elements(lengths_m, n_elements: int) -> list[int]:
+    """Elements per section: in proportion to length, at least one each (largest remainder).
+
+    With fewer elements than sections (``n_elements = 1`` for pipe + BHA) the
+    one element spans them all: returns ``[1]`` and the caller merges.
+    """
+    lengths = [float(v) for v in lengths_m]
+    if n_elements < len(lengths):
+        return [n_elements]
+    total = sum(lengths)
+    spare = n_elements - len(lengths)  # one each first, the rest by length
+    shares = [spare * v / total for v in lengths]
+    counts = [1 + int(math.floor(s)) for s in shares]
+    order = sorted(range(len(lengths)), key=lambda i: (-(shares[i] - math.floor(shares[i])), i))
+    for i in order[: n_elements - sum(counts)]:
+        counts[i] += 1
+    return counts
+
+
+def string_sections(params: StringParameters) -> tuple[Section, ...]:
+    """The uniform sections of the string, top to bottom, with their element counts."""
+    pieces = [("pipe", params.pipe_length_m, params.pipe_od_m, params.pipe_id_m)]
+    if params.bha_length_m > 0.0:
+        pieces.append(("bha", params.bha_length_m, params.bha_od_m, params.bha_id_m))
+    counts = allocate_elements([p[1] for p in pieces], params.n_elements)
+    if len(counts) < len(pieces):  # one element over pipe and BHA
+        return (Section("+".join(p[0] for p in pieces), sum(p[1] for p in pieces), math.nan, math.nan, 1),)
+    return tuple(Section(*piece, n) for piece, n in zip(pieces, counts))
+
+
+def discretize(params: StringParameters) -> StringModel:
+    """The :class:`StringModel` of ``params`` (``model="lumped2"``: :func:`string_from_plant` of ``params.plant``)."""
+    if params.model == "lumped2":
+        return string_from_plant(params.plant)
+    sections = string_sections(params)
+    G, rho, eta = params.G_pa, params.rho_kg_m3, params.kelvin_voigt_s
+    fluid = {"pipe": params.pipe_damping_nm_s_rad_m, "bha": params.bha_damping_nm_s_rad_m}
+    if len(sections) == 1 and sections[0].name == "pipe+bha":  # N = 1 over both sections
+        pipe = Section("pipe", params.pipe_length_m, params.pipe_od_m, params.pipe_id_m, 1)
+        bha = Section("bha", params.bha_length_m, params.bha_od_m, params.bha_id_m, 1)
+        compliance = sum(s.length_m / (G * s.polar_m4) for s in (pipe, bha))  # springs in series
+        inertia = sum(rho * s.polar_m4 * s.length_m for s in (pipe, bha))
+        fluid_total = sum(fluid[s.name] * s.length_m for s in (pipe, bha))
+        k = np.array([1.0 / compliance])
+        J_e, d_e, lengths = np.array([inertia]), np.array([fluid_total]), np.array([pipe.length_m + bha.length_m])
+    else:
+        k, J_e, d_e, lengths = [], [], [], []
+        for s in sections:
+            l_e = s.length_m / s.n_elements
+            k += [G * s.polar_m4 / l_e] * s.n_elements
+            J_e += [rho * s.polar_m4 * l_e] * s.n_elements
+            d_e += [fluid[s.name] * l_e] * s.n_elements
+            lengths += [l_e] * s.n_elements
+        k, J_e, d_e, lengths = (np.array(a, dtype=float) for a in (k, J_e, d_e, lengths))
+    J = np.zeros(len(k) + 1)
+    d = np.zeros(len(k) + 1)
+    J[:-1] += 0.5 * J_e
+    J[1:] += 0.5 * J_e
+    d[:-1] += 0.5 * d_e
+    d[1:] += 0.5 * d_e
+    J[0] += params.J_td
+    J[-1] += params.J_bit_kg_m2
+    d[0] += params.top_damping_nm_s_rad
+    d[-1] += params.bit_damping_nm_s_rad
+    z = np.concatenate(([0.0], np.cumsum(lengths)))
+    return StringModel(J=J, k=k, c=eta * k, d=d, plant=params.plant, z_m=z, sections=sections)
+
+
+def string_from_plant(p: PlantParameters) -> StringModel:
+    """The one-element chain of eq. 1: nodes (J_r, J_b), element (k, c), ground damping (c_r, c_b)."""
+    return StringModel(J=np.array([p.J_r, p.J_b]), k=np.array([p.k]), c=np.array([p.c]),
+                       d=np.array([p.c_r, p.c_b]), plant=p)
+
+
+def string_matrices(model: StringModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(M, C, K)``: inertia, damping and stiffness matrices of ``M·θ'' + C·θ' + K·θ = inputs``.
+
+    ``(N + 1) x (N + 1)``; ``C`` holds the element (material) and the ground
+    (fluid) damping, the bit friction is not in them.
+    """
+    n = model.n_nodes
+    D = np.zeros((n - 1, n))  # (D·θ)_e = θ_e − θ_{e+1}
+    D[np.arange(n - 1), np.arange(n - 1)] = 1.0
+    D[np.arange(n - 1), np.arange(1, n)] = -1.0
+    K = D.T @ (model.k[:, None] * D)
+    C = D.T @ (model.c[:, None] * D) + np.diag(model.d)
+    return np.diag(model.J), C, K
+
+
+def natural_frequencies_hz(model: StringModel, top: str = "fixed", count: int | None = 3) -> np.ndarray:
+    """Undamped natural frequencies [Hz], lowest first: bit free (no friction), top ``"fixed"`` or ``"free"``.
+
+    ``top="free"`` includes the rigid-body mode at 0 Hz.  ``count=None``: all.
+    """
+    choice("top", top, ("fixed", "free"))
+    M, _, K = string_matrices(model)
+    if top == "fixed":
+        M, K = M[1:, 1:], K[1:, 1:]
+    s = 1.0 / np.sqrt(np.diag(M))  # M^-1/2 K M^-1/2: symmetric
+    omega2 = np.linalg.eigvalsh(s[:, None] * K * s[None, :])
+    f = np.sqrt(np.clip(omega2, 0.0, None)) / (2.0 * math.pi)
+    return f if count is None else f[:count]
