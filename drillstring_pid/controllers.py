@@ -38,10 +38,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from drillstring_pid.pid import ANTI_WINDUP_MODES, PID, PIDGains
-from drillstring_sim.core.errors import ParameterError
+from drillstring_pid.pid import ANTI_WINDUP_MODES
 from drillstring_sim.core.parameters import PlantParameters
-from drillstring_sim.core.validation import as_numbers, reject_unknown, require, require_below
+from drillstring_sim.core.schema import check, param, redefault
+from drillstring_sim.core.validation import reject_unknown, require_below
 
 _TABLE1 = PlantParameters()
 #: Default output limits: the plant's default command clamp, ±50 kN·m.
@@ -109,24 +109,16 @@ class SpeedPIGains:
     Defaults: the stiff baseline tuned on Table 1 (:func:`stiff_pi_tuning`).
     """
 
-    setpoint_rad_s: float = 12.0  # Ω, the desired rotary speed
-    K_p: float = _STIFF["K_p"]  # N·m·s/rad
-    K_i: float = _STIFF["K_i"]  # N·m/rad
-    u_min_nm: float = -U_LIMIT_NM
-    u_max_nm: float = U_LIMIT_NM
-    anti_windup: str = "back_calculation"
-    tracking_time_s: float = 1.0
-
-    #: names that must be finite / >= 0 / > 0 (subclasses extend)
-    _nonneg = ("K_p", "K_i")
-    _positive = ("tracking_time_s",)
+    setpoint_rad_s: float = param(12.0, "desired rotary speed Omega", "rad/s")
+    K_p: float = param(_STIFF["K_p"], "proportional gain on Omega_ref - omega_r", "N·m·s/rad", rule=">= 0")
+    K_i: float = param(_STIFF["K_i"], "integral gain on Omega_ref - omega_r", "N·m/rad", rule=">= 0")
+    u_min_nm: float = param(-U_LIMIT_NM, "lower output limit (-inf: none)", "N·m", finite=False)
+    u_max_nm: float = param(U_LIMIT_NM, "upper output limit (inf: none)", "N·m", finite=False)
+    anti_windup: str = param("back_calculation", "anti-windup", choices=ANTI_WINDUP_MODES)
+    tracking_time_s: float = param(1.0, "back-calculation tracking time", "s", rule="> 0")
 
     def __post_init__(self) -> None:
-        as_numbers(self, {"anti_windup": ANTI_WINDUP_MODES})
-        infinite_ok = ("anti_windup", "u_min_nm", "u_max_nm")  # a choice, and limits that may be ±inf
-        require(self, [n for n in self.names() if n not in infinite_ok], "finite")
-        require(self, self._nonneg, ">= 0")
-        require(self, self._positive, "> 0")
+        check(self)
         require_below(self, "u_min_nm", "u_max_nm")
 
     @classmethod
@@ -145,8 +137,8 @@ class SpeedPIGains:
 class SoftSpeedGains(SpeedPIGains):
     """SoftSpeed-style PI: defaults from :func:`softspeed_tuning` on Table 1 (K_p = ζ, K_i = J_r·ω_b²)."""
 
-    K_p: float = _SOFT["K_p"]
-    K_i: float = _SOFT["K_i"]
+    K_p: float = redefault(SpeedPIGains, "K_p", _SOFT["K_p"])
+    K_i: float = redefault(SpeedPIGains, "K_i", _SOFT["K_i"])
 
     kind = "softspeed"
 
@@ -155,14 +147,16 @@ class SoftSpeedGains(SpeedPIGains):
 class ZTorqueGains(SpeedPIGains):
     """Z-Torque-style: stiff inner PI plus the string-torque correction through ζ."""
 
-    impedance_nm_s_rad: float = _ZT["impedance_nm_s_rad"]  # ζ
-    J_r_kgm2: float = _ZT["J_r_kgm2"]  # top-drive inertia used in the torque estimate
-    band_low_hz: float = _ZT["band_low_hz"]  # high-pass corner of the band-pass
-    band_high_hz: float = _ZT["band_high_hz"]  # low-pass corner of the band-pass
-    correction_limit_rad_s: float = 6.0  # |Ω_ref − Ω| at most this
-
-    _nonneg = ("K_p", "K_i", "J_r_kgm2", "correction_limit_rad_s")
-    _positive = ("tracking_time_s", "impedance_nm_s_rad", "band_low_hz", "band_high_hz")
+    impedance_nm_s_rad: float = param(_ZT["impedance_nm_s_rad"], "string impedance zeta the torque correction "
+                                      "goes through", "N·m·s/rad", rule="> 0")
+    J_r_kgm2: float = param(_ZT["J_r_kgm2"], "top-drive inertia in the string-torque estimate "
+                            "T_m - J_r domega_r/dt", "kg·m²", rule=">= 0")
+    band_low_hz: float = param(_ZT["band_low_hz"], "high-pass corner of the string-torque band-pass", "Hz",
+                               rule="> 0")
+    band_high_hz: float = param(_ZT["band_high_hz"], "low-pass corner of the string-torque band-pass", "Hz",
+                                rule="> 0")
+    correction_limit_rad_s: float = param(6.0, "largest speed correction |Omega_ref - Omega|", "rad/s",
+                                          rule=">= 0")
 
     kind = "ztorque"
 
@@ -362,66 +356,3 @@ class BatchPID:
         self._sat_prev = u_sat - u
         self.saturated = u_sat != u
         return u_sat
-
-
-#: Controller names (as on the command line) → (controller class, gains class, case section).
-CONTROLLERS = {
-    "pid": (PID, PIDGains, "pid"),
-    "softspeed": (SoftSpeed, SoftSpeedGains, "softspeed"),
-    "ztorque": (ZTorque, ZTorqueGains, "ztorque"),
-    "stiff-pi": (StiffPI, SpeedPIGains, "stiff_pi"),
-}
-
-
-def controller_names() -> tuple[str, ...]:
-    return tuple(CONTROLLERS)
-
-
-def gains_for(name: str, values=None, *, base=None):
-    """Validated gains of controller ``name`` from a mapping (e.g. a case section)."""
-    if name not in CONTROLLERS:
-        raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    gains_type = CONTROLLERS[name][1]
-    values = {k: v for k, v in dict(values or {}).items() if k != "use_sim_time"}
-    return gains_type.from_mapping(values, base=base)
-
-
-def make(name: str, gains=None):
-    """A fresh controller instance ``name`` with ``gains`` (default: its Table 1 tuning)."""
-    cls, gains_type, _ = CONTROLLERS[name] if name in CONTROLLERS else (None, None, None)
-    if cls is None:
-        raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    return cls(gains if gains is not None else gains_type())
-
-
-def make_batch(name: str, gains_list):
-    """A batch controller (array in, array out) for a list of gains of controller ``name``."""
-    if name == "pid":
-        return BatchPID(gains_list)
-    cls = CONTROLLERS[name][0] if name in CONTROLLERS else None
-    if cls is None:
-        raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    return cls.batch(gains_list)
-
-
-def case_gains(case, name: str):
-    """Gains of controller ``name`` for a :class:`~drillstring_sim.studies.cases.Case`.
-
-    ``pid`` is the case's ``/drillstring/pid`` section.  The others start from
-    their Table 1 tuning, take the case's setpoint (``pid.setpoint_rad_s``,
-    so every controller chases the same speed) and then their own section
-    (``/drillstring/softspeed``, ``/drillstring/ztorque``,
-    ``/drillstring/stiff_pi``), where a case or ``--set softspeed.K_p=...``
-    may give any of their parameters.
-    """
-    if name == "pid":
-        return case.pid
-    if name not in CONTROLLERS:
-        raise ParameterError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
-    _, gains_type, section = CONTROLLERS[name]
-    values = {"setpoint_rad_s": case.pid.setpoint_rad_s}
-    values.update({k: v for k, v in case.section(section).items() if k != "use_sim_time"})
-    try:
-        return gains_type.from_mapping(values)
-    except ParameterError as exc:
-        raise ParameterError(f"{section}: {exc}") from None

@@ -30,7 +30,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from drillstring_sim.core.validation import as_numbers, invalid, reject_unknown, require, require_below
+from drillstring_sim.core.schema import check, param
+from drillstring_sim.core.validation import reject_unknown, require_below
 
 ANTI_WINDUP_MODES = ("none", "back_calculation", "conditional")
 
@@ -39,22 +40,19 @@ ANTI_WINDUP_MODES = ("none", "back_calculation", "conditional")
 class PIDGains:
     """Validated PID configuration (units in the names: SI)."""
 
-    K_p: float = 15.0  # N·m·s/rad
-    K_i: float = 35.0  # N·m/rad
-    K_d: float = 12.0  # N·m·s/rad
-    setpoint_rad_s: float = 12.0  # Ω, the desired bit speed
-    u_min_nm: float = -math.inf
-    u_max_nm: float = math.inf
-    anti_windup: str = "none"
-    tracking_time_s: float = 1.0
-    derivative_filter_s: float = 0.0
+    K_p: float = param(15.0, "proportional gain on the bit-speed error Omega - omega_b", "N·m·s/rad", rule=">= 0")
+    K_i: float = param(35.0, "integral gain on the turntable-speed error Omega - omega_r", "N·m/rad", rule=">= 0")
+    K_d: float = param(12.0, "gain on the twist rate omega_r - omega_b", "N·m·s/rad", rule=">= 0")
+    setpoint_rad_s: float = param(12.0, "desired bit speed Omega", "rad/s")
+    u_min_nm: float = param(-math.inf, "lower output limit (-inf: none)", "N·m", finite=False)
+    u_max_nm: float = param(math.inf, "upper output limit (inf: none)", "N·m", finite=False)
+    anti_windup: str = param("none", "anti-windup", choices=ANTI_WINDUP_MODES)
+    tracking_time_s: float = param(1.0, "back-calculation tracking time", "s", rule="> 0")
+    derivative_filter_s: float = param(0.0, "time constant of the low-pass on the derivative term (0: none)", "s",
+                                       rule=">= 0")
 
     def __post_init__(self) -> None:
-        as_numbers(self, {"anti_windup": ANTI_WINDUP_MODES})
-        require(self, ("K_p", "K_i", "K_d", "setpoint_rad_s", "tracking_time_s", "derivative_filter_s"), "finite")
-        require(self, ("K_p", "K_i", "K_d", "derivative_filter_s"), ">= 0")
-        if self.tracking_time_s <= 0:
-            raise invalid("tracking_time_s", self.tracking_time_s, "must be > 0 s")
+        check(self)
         require_below(self, "u_min_nm", "u_max_nm")
 
     @classmethod

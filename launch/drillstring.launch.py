@@ -6,8 +6,8 @@ Arguments:
 * ``params_file`` (default: the case's file): any ROS parameter file with ``/drillstring/plant`` and
   ``/drillstring/pid`` sections; overrides ``case``;
 * ``clock_mode`` (default ``realtime``): ``realtime`` | ``lockstep``;
-* ``controller`` (default: the case's, from its ``/drillstring/run`` section): ``pid`` | ``softspeed`` |
-  ``ztorque`` | ``stiff-pi`` (the controllers of ``drillstring_pid``, docs/controllers.md) | ``none``
+* ``controller`` (default: the case's, from its ``/drillstring/run`` section): a controller of
+  ``drillstring_pid.registry`` (``pid``, ``softspeed``, ..., docs/controllers.md) or ``none``
   (open loop, or start your own controller, see docs/interfaces.md).
 
 The same executables as ``drillstring run`` (which exists because ``ros2 launch`` is not on PyPI);
@@ -22,6 +22,8 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from drillstring_pid.registry import REGISTRY
 
 PACKAGE = "drillstring"
 NAMESPACE = "drillstring"
@@ -70,16 +72,15 @@ def _nodes(context):
         # the controller's section (case gains or defaults, the case's setpoint) as drillstring compare writes it
         import tempfile
 
-        from drillstring_sim.studies.compare import EXECUTABLES, write_params
-        from drillstring_pid.controllers import CONTROLLERS as NODES
+        from drillstring_sim.studies.compare import write_params
 
         ctrl_file = os.path.join(tempfile.mkdtemp(prefix="drillstring-launch-"), "params.yaml")
         write_params(resolved, Path(ctrl_file), resolved.duration_s, [controller])
         nodes.append(
             Node(
                 package=PACKAGE,
-                executable=EXECUTABLES[controller],
-                name=NODES[controller][2],
+                executable=REGISTRY[controller].executable,
+                name=REGISTRY[controller].section,
                 namespace=NAMESPACE,
                 output="screen",
                 emulate_tty=True,
@@ -97,7 +98,7 @@ def generate_launch_description():
                               description="ROS parameter file used instead of the case's file"),
         DeclareLaunchArgument("clock_mode", default_value="realtime", description="realtime | lockstep"),
         DeclareLaunchArgument("controller", default_value="",
-                              description="pid | softspeed | ztorque | stiff-pi | none (default: the case's "
+                              description=f"{' | '.join(REGISTRY)} | none (default: the case's "
                                           "/drillstring/run controller)"),
         OpaqueFunction(function=_nodes),
     ])

@@ -117,7 +117,7 @@ def test_offline_compare_matches_metrics(tmp_path, capsys):
     assert float(rows["softspeed"]["energy_j"]) == pytest.approx(m["energy_j"], rel=1e-9)
     # energy = work of the motor = ∫ T_m ω_r dt, within the sampling error of the trapezoid
     from drillstring_sim.core.simulation import simulate
-    from drillstring_pid.controllers import case_gains, make
+    from drillstring_pid.registry import case_gains, make
 
     r = simulate(case.plant, 40.0, controller=make("softspeed", case_gains(case, "softspeed")), dt=0.01)
     assert m["energy_j"] == pytest.approx(np.trapezoid(r.T_m * r.omega_r, r.t), rel=2e-3)

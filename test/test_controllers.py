@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from drillstring_pid import controllers as C
+from drillstring_pid import registry
 from drillstring_sim.studies.cases import load_case, parse_set
 from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.metrics import summarize
@@ -19,10 +20,10 @@ NEW = ("stiff-pi", "softspeed", "ztorque")
 
 
 def run(case, name, duration=None, **gains):
-    g = C.case_gains(case, name)
+    g = registry.case_gains(case, name)
     if gains:
         g = type(g).from_mapping(gains, base=g)
-    ctrl = C.make(name, g)
+    ctrl = registry.make(name, g)
     s = case.settings
     r = simulate(case.plant, duration or case.duration_s, controller=ctrl, dt=s.period_s, max_step=s.max_step_s)
     m = summarize(r.t, r.omega_r, r.omega_b, r.theta_br, r.omega_br, r.stuck, setpoint_rad_s=g.setpoint_rad_s)
@@ -123,7 +124,7 @@ def test_output_limits_and_anti_windup():
     runs = {}
     for mode in ("back_calculation", "conditional", "none"):
         g = C.SpeedPIGains.from_mapping({"u_max_nm": 14000.0, "u_min_nm": -2000.0, "anti_windup": mode},
-                                        base=C.case_gains(case, "stiff-pi"))
+                                        base=registry.case_gains(case, "stiff-pi"))
         ctrl = C.StiffPI(g)
         integrals = []
 
@@ -145,7 +146,7 @@ def test_output_limits_and_anti_windup():
 @pytest.mark.parametrize("name", NEW + ("pid",))
 def test_reset_restarts_from_scratch(name):
     case = load_case("fig12")
-    ctrl = C.make(name, C.case_gains(case, name))
+    ctrl = registry.make(name, registry.case_gains(case, name))
     rng = np.random.default_rng(1)
     samples = [(0.01 * i, *rng.uniform(0, 12, 2), rng.uniform(0, 20000)) for i in range(200)]
 
@@ -155,16 +156,16 @@ def test_reset_restarts_from_scratch(name):
     first = feed(ctrl)
     ctrl.reset()
     assert feed(ctrl) == first
-    assert feed(C.make(name, C.case_gains(case, name))) == first
+    assert feed(registry.make(name, registry.case_gains(case, name))) == first
 
 
 @pytest.mark.parametrize("name", NEW + ("pid",))
 def test_batch_equals_scalar(name):
     case = load_case("fig12")
-    base = C.case_gains(case, name)
+    base = registry.case_gains(case, name)
     gains = [type(base).from_mapping({"K_p": kp}, base=base) for kp in (5.0, 600.0, 9000.0)]
-    batch = C.make_batch(name, gains)
-    scalars = [C.make(name, g) for g in gains]
+    batch = registry.make_batch(name, gains)
+    scalars = [registry.make(name, g) for g in gains]
     rng = np.random.default_rng(2)
     for i in range(300):
         wr, wb, tm = rng.uniform(0, 12, 3), rng.uniform(0, 12, 3), rng.uniform(0, 30000, 3)
@@ -198,23 +199,23 @@ def test_ztorque_yields_to_rising_string_torque():
 ])
 def test_bad_gains_name_the_value(name, values, bad):
     with pytest.raises(ParameterError, match=bad.replace("(", r"\(")):
-        C.gains_for(name, values)
+        registry.gains_for(name, values)
 
 
 def test_case_gains_take_the_case_setpoint_and_section():
     case = load_case("fig12", parse_set(["setpoint_rad_s=7.5", "softspeed.K_p=400"]))
-    g = C.case_gains(case, "softspeed")
+    g = registry.case_gains(case, "softspeed")
     assert g.setpoint_rad_s == 7.5 and g.K_p == 400.0
     assert g.K_i == C.softspeed_tuning(case.plant)["K_i"]
     with pytest.raises(ParameterError, match="softspeed"):
-        C.case_gains(load_case("fig12", parse_set(["softspeed.K_p=-3"])), "softspeed")
+        registry.case_gains(load_case("fig12", parse_set(["softspeed.K_p=-3"])), "softspeed")
 
 
 @pytest.mark.parametrize("name", NEW + ("pid",))
 def test_repeated_sample_changes_nothing(name):
     """The lockstep handshake re-sends a state: answering it twice must not change the loop."""
     case = load_case("fig12")
-    once, twice = C.make(name, C.case_gains(case, name)), C.make(name, C.case_gains(case, name))
+    once, twice = registry.make(name, registry.case_gains(case, name)), registry.make(name, registry.case_gains(case, name))
     rng = np.random.default_rng(3)
     for i in range(100):
         args = (0.01 * i, *rng.uniform(0, 12, 2)) + (() if name == "pid" else (rng.uniform(0, 2e4),))

@@ -96,7 +96,14 @@ def test_closed_loop_and_run_time_parameters(tmp_path):
             fut = client.set_parameters([Parameter("K_p", value=-3.0)])
             spin_until(fut.done, 20, "rejected set_parameters")
             res = fut.result().results[0]
-            assert not res.successful and "K_p=-3.0" in res.reason
+            assert not res.successful and "K_p" in res.reason and "-3.0" in res.reason
+            fut = client.describe_parameters(["K_p", "band_low_hz", "state_queue_depth", "anti_windup"])
+            spin_until(fut.done, 20, "describe_parameters")
+            k_p, band, depth, windup = fut.result().descriptors
+            assert "[N·m·s/rad]" in k_p.description and not k_p.read_only
+            assert k_p.floating_point_range[0].from_value == 0.0 and band.additional_constraints == "must be > 0"
+            assert depth.read_only and depth.integer_range[0].to_value == 100_000
+            assert "back_calculation" in windup.description
             fut = client.set_parameters([Parameter("setpoint_rad_s", value=10.0)])
             spin_until(fut.done, 20, "accepted set_parameters")
             assert fut.result().results[0].successful

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from drillstring_pid import controllers as C
+from drillstring_pid import registry
 from drillstring_sim.core import friction
 from drillstring_sim.studies.cases import load_case, parse_set
 from drillstring_sim.core.integrator import Stepper
@@ -58,7 +59,7 @@ def stepper_run(name):
     """The stepper path: ``simulate`` (Stepper.step, the fused RK4 stages, friction's event functions)."""
     case = case_of(name)
     s = case.settings
-    controller = None if CASES[name][0] == "none" else C.make(CASES[name][0], C.case_gains(case, CASES[name][0]))
+    controller = None if CASES[name][0] == "none" else registry.make(CASES[name][0], registry.case_gains(case, CASES[name][0]))
     r = simulate(case.plant, DURATION, drive_mode=s.drive_mode, command=s.open_loop_command,
                  controller=controller, dt=s.period_s, max_step=s.max_step_s)
     assert r.stuck.any() and not r.stuck.all() and len(r.events) >= 1
@@ -185,7 +186,7 @@ def test_batch_plant_follows_the_stepper(name):
 def batch_metrics(name):
     case = case_of(name)
     controller = CASES[name][0]
-    gains = None if controller == "none" else [C.case_gains(case, controller)]
+    gains = None if controller == "none" else [registry.case_gains(case, controller)]
     out = run_batch([case], controller, DURATION, gains)
     assert not out["failed"].any()
     return {k: float(out[k][0]) for k in METRICS}

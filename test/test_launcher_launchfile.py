@@ -115,16 +115,15 @@ def test_bad_arguments_fail_before_starting(launch_module, args, needle):
 def test_every_package_controller_can_be_launched(launch_module, name):
     import yaml
 
-    from drillstring_sim.studies.compare import EXECUTABLES
-    from drillstring_pid.controllers import CONTROLLERS, case_gains
+    from drillstring_pid.registry import REGISTRY, case_gains
     from drillstring_sim.studies.cases import load_case
 
     nodes = _nodes(launch_module["generate_launch_description"](), controller=name)
     scripts = set(re.findall(r'"(\w+) = ', (REPO / "setup.py").read_text()))
     plant, ctrl = nodes
     assert plant.kwargs["parameters"][1]["expect_controller"] is True
-    assert ctrl.kwargs["executable"] == EXECUTABLES[name] and ctrl.kwargs["executable"] in scripts
-    section = CONTROLLERS[name][2]
+    assert ctrl.kwargs["executable"] == REGISTRY[name].executable and ctrl.kwargs["executable"] in scripts
+    section = REGISTRY[name].section
     assert ctrl.kwargs["name"] == section and ctrl.kwargs["namespace"] == "drillstring"
     params = yaml.safe_load(open(ctrl.kwargs["parameters"][0]))[f"/drillstring/{section}"]["ros__parameters"]
     # the case's setpoint reaches every controller

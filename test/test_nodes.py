@@ -284,17 +284,17 @@ def test_parameters_are_validated_at_run_time(tmp_path):
             assert not r.successful and "mu_cb=0.9" in r.reason
             assert _get_param(listener, plant, "mu_cb") == 0.5
             (r,) = _set_params(listener, plant, rate_hz=-3.0)
-            assert not r.successful and "rate_hz=-3.0" in r.reason
+            assert not r.successful and "rate_hz" in r.reason and "-3.0" in r.reason  # its descriptor's range
             (r,) = _set_params(listener, plant, W_ob=90000.0)
             assert r.successful
             assert _get_param(listener, plant, "W_ob") == 90000.0
             (r,) = _set_params(listener, pid, K_i=-2.0)
-            assert not r.successful and "K_i=-2.0" in r.reason
+            assert not r.successful and "K_i" in r.reason and "-2.0" in r.reason
             assert _get_param(listener, pid, "K_i") == 35.0
             (r,) = _set_params(listener, pid, K_i=20.0)
             assert r.successful and _get_param(listener, pid, "K_i") == 20.0
             (r,) = _set_params(listener, pid, state_queue_depth=100)
-            assert not r.successful and "state_queue_depth: set at start only" in r.reason
+            assert not r.successful and "read-only" in r.reason and "state_queue_depth" in r.reason
             (r,) = _set_params(listener, pid, state_timeout_s=0.0)
             assert not r.successful and "state_timeout_s=0.0" in r.reason
             assert "rejected parameter change" in procs.log("plant")

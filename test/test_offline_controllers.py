@@ -2,20 +2,20 @@
 
 import pytest
 
-from drillstring_pid import controllers
+from drillstring_pid import registry
 from drillstring_sim.studies import cases
 from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.studies.offline import case_metrics, make_controller, simulate_case
 
 
 def test_case_controller_names_match_the_controller_registry():
-    assert set(cases.CONTROLLERS) - {"none"} == set(controllers.controller_names())
+    assert set(cases.CONTROLLERS) - {"none"} == set(registry.controller_names())
 
 
 @pytest.mark.parametrize("name", [n for n in cases.CONTROLLERS if n != "none"])
 def test_each_controller_brings_fig12_to_its_setpoint(name):
     case = cases.load_case("fig12", cases.parse_set([f"controller={name}"]))
-    assert type(make_controller(case)) is controllers.CONTROLLERS[name][0]
+    assert type(make_controller(case)) is registry.REGISTRY[name].cls
     result = simulate_case(case, 150.0)
     metrics = case_metrics(case, result)
     assert metrics["settling_time_bit_s"] is not None and metrics["settling_time_bit_s"] < 100.0

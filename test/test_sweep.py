@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from drillstring_pid import controllers as C
+from drillstring_pid import registry
 from drillstring_sim.cli import main as cli
 from drillstring_sim.studies.cases import load_case, parse_set
 from drillstring_sim.core.metrics import summarize
@@ -32,8 +33,8 @@ def single(case, controller, duration):
                      dt=s.period_s, max_step=s.max_step_s)
         sp = s.velocity_rad_s if s.drive_mode == "velocity" else None
     else:
-        g = C.case_gains(case, controller)
-        r = simulate(case.plant, duration, drive_mode=s.drive_mode, controller=C.make(controller, g),
+        g = registry.case_gains(case, controller)
+        r = simulate(case.plant, duration, drive_mode=s.drive_mode, controller=registry.make(controller, g),
                      dt=s.period_s, max_step=s.max_step_s)
         sp = g.setpoint_rad_s
     m = summarize(r.t, r.omega_r, r.omega_b, r.theta_br, r.omega_br, r.stuck, setpoint_rad_s=sp)
@@ -68,7 +69,7 @@ def check_equal(batch, j, ref):
 ])
 def test_batch_equals_single_runs(base, controller, sets, duration):
     cases = [load_case(base, parse_set(s)) for s in sets]
-    gains = [C.case_gains(c, controller) for c in cases] if controller != "none" else None
+    gains = [registry.case_gains(c, controller) for c in cases] if controller != "none" else None
     batch = run_batch(cases, controller, duration, gains)
     assert not batch["failed"].any()
     for j, case in enumerate(cases):

@@ -28,108 +28,62 @@ gets the same answer again, nothing integrated.
 
 from __future__ import annotations
 
-import math
 import sys
-from dataclasses import fields
+from dataclasses import dataclass
 
-from drillstring_pid.controllers import CONTROLLERS
+from drillstring_pid.registry import REGISTRY, entry
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.schema import check_value, defaults, help_lines, param, specs
 from drillstring_sim.ros.node_args import check_user_args
 
-DESCRIPTIONS = {
-    "setpoint_rad_s": "desired rotary speed Omega [rad/s]",
-    "K_p": "proportional gain on Omega_ref - omega_r [N·m·s/rad]",
-    "K_i": "integral gain on Omega_ref - omega_r [N·m/rad]",
-    "u_min_nm": "lower output limit [N·m] (-inf: none)",
-    "u_max_nm": "upper output limit [N·m] (inf: none)",
-    "anti_windup": "anti-windup (none | back_calculation | conditional)",
-    "tracking_time_s": "back-calculation tracking time [s]",
-    "impedance_nm_s_rad": "string impedance zeta the torque correction goes through [N·m·s/rad]",
-    "J_r_kgm2": "top-drive inertia in the string-torque estimate T_m - J_r domega_r/dt [kg·m²]",
-    "band_low_hz": "high-pass corner of the string-torque band-pass [Hz]",
-    "band_high_hz": "low-pass corner of the string-torque band-pass [Hz]",
-    "correction_limit_rad_s": "largest speed correction |Omega_ref - Omega| [rad/s]",
-}
-SUMMARY = {
-    "pid": "The paper's PID (eq. 21): U = K_p (Omega - omega_b) + K_i int(Omega - omega_r) dt "
-           "+ K_d (omega_r - omega_b)",
-    "softspeed": "SoftSpeed-style PI speed controller, impedance-matched: K_p = sqrt(k J_b), K_i = J_r k/J_b",
-    "ztorque": "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta",
-    "stiff-pi": "stiff PI speed controller (industry baseline), bandwidth 1 Hz on Table 1",
-}
-#: the PID's gains mean other things than the speed PI's of the same name
-PID_DESCRIPTIONS = {
-    "K_p": "proportional gain on the bit-speed error Omega - omega_b [N·m·s/rad]",
-    "K_i": "integral gain on the turntable-speed error Omega - omega_r [N·m/rad]",
-    "K_d": "gain on the twist rate omega_r - omega_b [N·m·s/rad]",
-    "setpoint_rad_s": "desired bit speed Omega [rad/s]",
-    "u_min_nm": DESCRIPTIONS["u_min_nm"],
-    "u_max_nm": DESCRIPTIONS["u_max_nm"],
-    "anti_windup": DESCRIPTIONS["anti_windup"],
-    "tracking_time_s": DESCRIPTIONS["tracking_time_s"],
-    "derivative_filter_s": "time constant of the low-pass on the derivative term [s] (0: none)",
-}
 #: what the "ready" log line shows
 SHOWN = ("setpoint_rad_s", "K_p", "K_i", "K_d", "impedance_nm_s_rad")
-NODE_PARAMETERS = {
-    "state_timeout_s": (0.5, "wall-clock silence on joint_states after which the integrator is frozen [s]"),
-    "state_queue_depth": (10, "joint_states subscription depth (keep last; at start only): raise it to "
-                              "answer every state of a bunched replay"),
-    "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; at start only)"),
-    "stats_file": ("", "at exit, write the number of commands published to this JSON file ('': none; at start "
-                       "only)"),
-}
-START_ONLY = ("state_queue_depth", "realtime_priority", "stats_file")
+
+
+@dataclass(frozen=True)
+class ControllerNodeParameters:
+    """The parameters of every controller node beside its gains."""
+
+    state_timeout_s: float = param(0.5, "wall-clock silence on joint_states after which the integrator is frozen",
+                                   "s", rule="> 0")
+    state_queue_depth: int = param(10, "joint_states subscription depth (keep last): raise it to answer every "
+                                   "state of a bunched replay", rule=">= 1", high=100_000, integer=True, live=False)
+    realtime_priority: int = param(0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling)",
+                                   rule=">= 0", high=99, integer=True, live=False)
+    stats_file: str = param("", "at exit, write the number of commands published to this JSON file ('': none)",
+                            kind=str, live=False)
+
+
+NODE_PARAMETERS = specs(ControllerNodeParameters)
 
 
 def check_node_parameters(values: dict) -> dict:
     """Validated node parameters (not gains) of a controller node; ParameterError names the bad one."""
-    from drillstring_sim.ros.node_runtime import check_priority
-
-    out = {}
-    for name, v in values.items():
-        if name == "state_timeout_s":
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-                raise ParameterError(f"parameter state_timeout_s={v!r}: expected a number > 0 s")
-            v = float(v)
-        elif name == "state_queue_depth":
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 100_000:
-                raise ParameterError(f"parameter state_queue_depth={v!r}: expected an integer 1-100000")
-        elif name == "realtime_priority":
-            v = check_priority(v)
-        elif name == "stats_file" and not isinstance(v, str):
-            raise ParameterError(f"parameter stats_file={v!r}: expected a file path ('' for none)")
-        out[name] = v
-    return out
+    return {name: check_value(name, value, NODE_PARAMETERS[name]) for name, value in values.items()}
 
 
-def descriptions(kind: str) -> dict[str, str]:
-    return PID_DESCRIPTIONS if kind == "pid" else DESCRIPTIONS
+def node_parameter_defaults() -> dict:
+    return defaults(ControllerNodeParameters)
 
 
 def executable(kind: str) -> str:
-    return node_name(kind) + "_node"
+    return entry(kind).executable
 
 
 def node_name(kind: str) -> str:
-    return CONTROLLERS[kind][2]
+    return entry(kind).section
 
 
 def _help(kind: str) -> str:
-    gains_type = CONTROLLERS[kind][1]
-    g = gains_type()
+    c = entry(kind)
     exe = executable(kind)
-    texts = descriptions(kind)
     lines = [f"usage: {exe} [--ros-args --params-file FILE.yaml -p NAME:=VALUE ...]", "",
-             f"{SUMMARY[kind]}", f"as node {ifc.NAMESPACE}/{node_name(kind)}: one torque command per joint state.",
+             c.summary[0].upper() + c.summary[1:],
+             f"as node {ifc.NAMESPACE}/{node_name(kind)}: one torque command per joint state.",
              f"Equations and tuning: docs/{'model' if kind == 'pid' else 'controllers'}.md.", "", "parameters (changeable at run time):"]
-    for f in fields(gains_type):
-        value = getattr(g, f.name)
-        text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        lines.append(f"  {f.name:<24} {text:<10} {texts[f.name]}")
-    for name, (value, text) in NODE_PARAMETERS.items():
-        lines.append(f"  {name:<24} {value!s:<10} {text}")
+    lines += help_lines(c.gains, 24)
+    lines += help_lines(ControllerNodeParameters, 24)
     lines += ["  use_sim_time             true       (default true here)", "",
               f"subscribes {ifc.JOINT_STATES} (sensor_msgs/JointState: velocity omega_r, omega_b"
               + ("" if kind == "pid" else "; turntable effort T_m") + ")",
@@ -138,13 +92,6 @@ def _help(kind: str) -> str:
               f"example: {exe} --ros-args --params-file config/fig12.yaml -p setpoint_rad_s:=5.0"
               + (" -p state_queue_depth:=1000" if kind == "pid" else "")]
     return "\n".join(lines)
-
-
-def _value(v):
-    # "inf"/"-inf" strings (CLI or YAML) for the output limits; ints become floats in the gains
-    if isinstance(v, str) and v.strip().lower() in ("inf", "+inf", ".inf", "-inf", "-.inf"):
-        return float(v.replace(".", ""))
-    return v
 
 
 def run(kind: str, argv: list[str]) -> int:
@@ -193,22 +140,23 @@ def run(kind: str, argv: list[str]) -> int:
     return 0
 
 
-def softspeed_main(argv=None) -> int:
-    return run("softspeed", sys.argv if argv is None else argv)
+def __getattr__(name: str):
+    """``SECTION_main``, the console script of each registry controller (``softspeed_main`` ...)."""
+    section = name[: -len("_main")] if name.endswith("_main") else None
+    for c in REGISTRY.values():
+        if c.section == section:
+            def main_of(argv=None, kind=c.name) -> int:
+                return run(kind, sys.argv if argv is None else argv)
 
-
-def ztorque_main(argv=None) -> int:
-    return run("ztorque", sys.argv if argv is None else argv)
-
-
-def stiff_pi_main(argv=None) -> int:
-    return run("stiff-pi", sys.argv if argv is None else argv)
+            main_of.__name__ = name
+            return main_of
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main(argv=None) -> int:
     """``controller_node NAME [--ros-args ...]``: the node of any controller (pid: as pid_node)."""
     argv = sys.argv if argv is None else argv
-    choices = list(CONTROLLERS)
+    choices = list(REGISTRY)
     if len(argv) < 2 or argv[1] in ("-h", "--help"):
         print(f"usage: controller_node {{{','.join(choices)}}} [--ros-args ...]   (NAME --help: its parameters)")
         return 0 if len(argv) >= 2 else 2

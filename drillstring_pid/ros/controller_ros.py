@@ -10,18 +10,20 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from drillstring_pid.ros.controller_node import (NODE_PARAMETERS, SHOWN, START_ONLY, _value, check_node_parameters,
-                                             descriptions, executable)
-from drillstring_pid.controllers import CONTROLLERS
+from drillstring_pid.registry import entry
+from drillstring_pid.ros.controller_node import (NODE_PARAMETERS, SHOWN, check_node_parameters, executable,
+                                                 node_parameter_defaults)
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core.errors import ParameterError
+from drillstring_sim.core.schema import defaults, parse_infinity, specs
+from drillstring_sim.ros.descriptors import declare, log_rejections
 
 # deep keep-last commands: never blocks the answer (a keep-all writer would stall the loop behind a
 # slow recorder), yet a recorder may lag 10000 commands and lose none
@@ -29,11 +31,12 @@ COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=
 
 
 class ControllerNode(Node):
-    """Controller ``kind`` of :data:`drillstring_pid.controllers.CONTROLLERS` as node ``/drillstring/<name>``."""
+    """Controller ``kind`` of :data:`drillstring_pid.registry.REGISTRY` as node ``/drillstring/<section>``."""
 
     def __init__(self, kind: str) -> None:
-        cls, gains_type, name = CONTROLLERS[kind]
-        names, texts = gains_type.names(), descriptions(kind)
+        c = entry(kind)
+        cls, gains_type, name = c.cls, c.gains, c.section
+        names = gains_type.names()
         self.gains_type, self.gain_names, self.section = gains_type, names, name
         super().__init__(name, namespace=ifc.NAMESPACE)
         overrides = getattr(self, "_parameter_overrides", {})
@@ -44,13 +47,10 @@ class ControllerNode(Node):
         if unknown:
             raise ParameterError(f"unknown parameter {unknown[0]!r} for {ifc.NAMESPACE}/{name} "
                                  f"(see {executable(kind)} --help)")
-        defaults = gains_type()
-        for n in names:
-            self.declare_parameter(n, getattr(defaults, n),
-                                   ParameterDescriptor(description=texts[n], dynamic_typing=True))
-        for n, (value, text) in NODE_PARAMETERS.items():
-            self.declare_parameter(n, value, ParameterDescriptor(description=text, dynamic_typing=True))
-        gains = gains_type.from_mapping({n: _value(self.get_parameter(n).value) for n in names})
+        declare(self, specs(gains_type), defaults(gains_type))
+        declare(self, NODE_PARAMETERS, node_parameter_defaults())
+        log_rejections(self, {**specs(gains_type), **NODE_PARAMETERS})
+        gains = gains_type.from_mapping({n: parse_infinity(self.get_parameter(n).value) for n in names})
         node_params = check_node_parameters({n: self.get_parameter(n).value for n in NODE_PARAMETERS})
         self.state_timeout_s = node_params["state_timeout_s"]
         self.realtime_priority = node_params["realtime_priority"]
@@ -86,11 +86,8 @@ class ControllerNode(Node):
         return f" at {value:g} N·m" if isinstance(value, float) else ""
 
     def _on_set_parameters(self, parameters):
-        changes = {p.name: _value(p.value) for p in parameters if p.name in self.gain_names}
+        changes = {p.name: parse_infinity(p.value) for p in parameters if p.name in self.gain_names}
         try:
-            for p in parameters:
-                if p.name in START_ONLY:
-                    raise ParameterError(f"parameter {p.name}: set at start only")
             node_params = check_node_parameters({p.name: p.value for p in parameters
                                                  if p.name in NODE_PARAMETERS})
             gains = self.gains_type.from_mapping(changes, base=self.ctrl.gains) if changes else self.ctrl.gains

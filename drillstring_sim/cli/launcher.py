@@ -31,6 +31,7 @@ import threading
 import time
 from pathlib import Path
 
+from drillstring_pid.registry import REGISTRY
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.studies.cases import CONTROLLERS as CASE_CONTROLLERS
 from drillstring_sim.studies.cases import case_names, load_case, parse_set
@@ -72,9 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "node parameters of plant_node/pid_node --help, e.g. realtime_priority=50 (plant), "
                          "pid.realtime_priority=50")
     ap.add_argument("--controller", choices=CASE_CONTROLLERS, default=None,
-                    help="pid: start pid_node; softspeed, ztorque, stiff-pi: start that controller node of "
-                         "drillstring_pid (docs/controllers.md; gains from the case's section or their "
-                         "defaults); none: open loop (or an external controller that you start; then add "
+                    help=f"{', '.join(REGISTRY)}: start that controller's node ("
+                         f"{', '.join(c.executable for c in REGISTRY.values())}; docs/controllers.md; gains from "
+                         "the case's section or their defaults); none: open loop (or an external controller that you start; then add "
                          "--set expect_controller=true). Default: the case's controller")
     ap.add_argument("--record", metavar="DIR", help="record every /drillstring topic, /clock and /diagnostics "
                                                     "to a rosbag2 MCAP bag directory (must not exist)")
@@ -328,9 +329,7 @@ class Monitor:
 
 def controller_nodes() -> tuple[str, ...]:
     """Node names (= child names) of the controllers ``drillstring run`` can start."""
-    from drillstring_pid.controllers import CONTROLLERS
-
-    return tuple(section for _, _, section in CONTROLLERS.values())
+    return tuple(c.section for c in REGISTRY.values())
 
 
 def expected_subscriptions(children: list[str]) -> dict[str, tuple[str, ...]]:
@@ -434,19 +433,18 @@ def plan(args) -> dict:
         procs.append(("pid", _node_argv(pid_exe, case.path, pid_params), False))
     elif controller != "none":
         # the other controllers of drillstring_pid: their section written as drillstring compare does
-        from drillstring_sim.studies.compare import EXECUTABLES, write_params
-        from drillstring_pid.controllers import CONTROLLERS
+        from drillstring_sim.studies.compare import write_params
 
-        exe = find_executable(EXECUTABLES[controller])
+        exe = find_executable(REGISTRY[controller].executable)
         if exe is None:
-            raise RunError(f"{EXECUTABLES[controller]} executable not found (run `make setup`)")
+            raise RunError(f"{REGISTRY[controller].executable} executable not found (run `make setup`)")
         params_file = run_tmp / "params.yaml"
         write_params(case, params_file, duration, [controller])
         # state_timeout_s, realtime_priority...: the same node parameters
         ctrl_params = {**pid_node_only, "stats_file": stats_file(controller)}
         if "command_timeout_s" in plant_params:
             ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
-        procs.append((CONTROLLERS[controller][2], _node_argv(exe, params_file, ctrl_params), False))
+        procs.append((REGISTRY[controller].section, _node_argv(exe, params_file, ctrl_params), False))
     return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs,
             "stats_files": stats_files}
 

@@ -1,24 +1,9 @@
 """Physical parameters of the 2-DOF torsional drill-string model (paper Table 1).
 
-Names follow the paper's symbols. Units are SI throughout:
-
-=========  ==========================================  ===========
-name       meaning                                      unit
-=========  ==========================================  ===========
-J_r        turntable (top-drive) moment of inertia      kg·m²
-J_b        BHA moment of inertia                        kg·m²
-k          equivalent torsional stiffness of the string N·m/rad
-c          equivalent torsional damping of the string   N·m·s/rad
-c_r        drilling-fluid viscous damping at turntable  N·m·s/rad
-c_b        drilling-fluid viscous damping at the BHA    N·m·s/rad
-W_ob       weight on bit                                N
-R_b        bit radius                                   m
-mu_sb      static friction coefficient                  1
-mu_cb      Coulomb (dynamic) friction coefficient       1
-D_v        zero-velocity band of the Karnopp model      rad/s
-gamma      Stribeck decay constant                      1
-v_f        Stribeck reference velocity                  rad/s
-=========  ==========================================  ===========
+Names follow the paper's symbols; units are SI.  Each field is declared once
+with its description, unit and range (:func:`~drillstring_sim.core.schema.param`);
+the table in ``docs/model.md`` and the plant node's ``--help`` and parameter
+descriptors are derived from it.
 
 ``c_b``, ``gamma`` and ``v_f`` are not given by the paper; the values chosen
 here are justified in ``docs/model.md``.
@@ -32,41 +17,8 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from drillstring_sim.core.errors import ParameterError
-from drillstring_sim.core.validation import as_number, invalid, reject_unknown, require
-
-DESCRIPTIONS = {
-    "J_r": "turntable moment of inertia",
-    "J_b": "BHA moment of inertia",
-    "k": "equivalent torsional stiffness of the string",
-    "c": "equivalent torsional damping of the string",
-    "c_r": "drilling-fluid viscous damping at the turntable",
-    "c_b": "drilling-fluid viscous damping at the BHA",
-    "W_ob": "weight on bit",
-    "R_b": "bit radius",
-    "mu_sb": "static friction coefficient",
-    "mu_cb": "Coulomb (dynamic) friction coefficient",
-    "D_v": "zero-velocity band of the Karnopp model",
-    "gamma": "Stribeck decay constant",
-    "v_f": "Stribeck reference velocity",
-}
-UNITS = {
-    "J_r": "kg·m²",
-    "J_b": "kg·m²",
-    "k": "N·m/rad",
-    "c": "N·m·s/rad",
-    "c_r": "N·m·s/rad",
-    "c_b": "N·m·s/rad",
-    "W_ob": "N",
-    "R_b": "m",
-    "mu_sb": "1",
-    "mu_cb": "1",
-    "D_v": "rad/s",
-    "gamma": "1",
-    "v_f": "rad/s",
-}
-#: what each parameter is, for messages: "Stribeck decay constant [1]"
-LABELS = {name: f"{DESCRIPTIONS[name]} [{unit}]" for name, unit in UNITS.items()}
-
+from drillstring_sim.core.schema import check, param, specs
+from drillstring_sim.core.validation import invalid, reject_unknown
 
 @dataclass(frozen=True)
 class PlantParameters:
@@ -76,31 +28,27 @@ class PlantParameters:
     values it omits (``c_b``, ``gamma``, ``v_f``).
     """
 
-    J_r: float = 2122.0
-    J_b: float = 581.0
-    k: float = 654.0
-    c: float = 232.0
-    c_r: float = 325.0
+    J_r: float = param(2122.0, "turntable moment of inertia", "kg·m²", rule="> 0")
+    J_b: float = param(581.0, "BHA moment of inertia", "kg·m²", rule="> 0")
+    k: float = param(654.0, "equivalent torsional stiffness of the string", "N·m/rad", rule="> 0")
+    c: float = param(232.0, "equivalent torsional damping of the string", "N·m·s/rad", rule=">= 0")
+    c_r: float = param(325.0, "drilling-fluid viscous damping at the turntable", "N·m·s/rad", rule=">= 0")
     # Chosen: Fig. 4 steady state (c_r + c_b)·ω = T_m with ω = 27.5 rad/s
     # and T_m = 10 kN·m gives c_b = 10000/27.5 - 325 = 38.64 N·m·s/rad.
-    c_b: float = 38.64
-    W_ob: float = 97347.0
-    R_b: float = 0.155
-    mu_sb: float = 0.8
-    mu_cb: float = 0.5
-    D_v: float = 1e-6
+    c_b: float = param(38.64, "drilling-fluid viscous damping at the BHA", "N·m·s/rad", rule=">= 0")
+    W_ob: float = param(97347.0, "weight on bit", "N", rule=">= 0")
+    R_b: float = param(0.155, "bit radius", "m", rule="> 0")
+    mu_sb: float = param(0.8, "static friction coefficient", "1", rule=">= 0")
+    mu_cb: float = param(0.5, "Coulomb (dynamic) friction coefficient", "1", rule=">= 0")
+    D_v: float = param(1e-6, "zero-velocity band of the Karnopp model", "rad/s", rule="> 0")
     # Chosen (only gamma/v_f matters): >= 0.341 s/rad so the friction at
     # 12 rad/s is within 1 % of T_cb (Fig. 13), below ~1 s/rad so the 5 rad/s
     # velocity drive still enters stick-slip (Fig. 2, 6.27 s period); see docs/model.md.
-    gamma: float = 0.5
-    v_f: float = 1.0
+    gamma: float = param(0.5, "Stribeck decay constant", "1", rule=">= 0")
+    v_f: float = param(1.0, "Stribeck reference velocity", "rad/s", rule="> 0")
 
     def __post_init__(self) -> None:
-        for name in self.names():
-            object.__setattr__(self, name, as_number(name, getattr(self, name), LABELS[name], nan=True))
-            require(self, (name,), "finite", LABELS)
-        require(self, ("J_r", "J_b", "k", "R_b", "D_v", "v_f"), "> 0", LABELS)
-        require(self, ("c", "c_r", "c_b", "W_ob", "mu_sb", "mu_cb", "gamma"), ">= 0", LABELS)
+        check(self, labels=True)
         if self.mu_cb > self.mu_sb:
             raise invalid("mu_cb", self.mu_cb, f"must not exceed mu_sb={self.mu_sb!r}", "mu_sb")
 
@@ -157,6 +105,10 @@ class PlantParameters:
     def f_0_hz(self) -> float:
         """Drill-string natural frequency Ω_0 = √(Ω_r² + Ω_b²) [Hz] (eq. 7)."""
         return math.hypot(self.f_r_hz, self.f_b_hz)
+
+
+#: name → SI unit of every model parameter ("1": dimensionless)
+UNITS = {name: spec.unit for name, spec in specs(PlantParameters).items()}
 
 
 @dataclass(frozen=True)

@@ -8,35 +8,35 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
-from drillstring_sim.core.validation import as_numbers, invalid, reject_unknown, require
-
-CHOICES = {
-    "drive_mode": ("torque", "velocity"),
-    "clock_mode": ("realtime", "lockstep"),
-    "command_fallback": ("zero", "hold"),
-}
-
+from drillstring_sim.core.schema import check, param
+from drillstring_sim.core.validation import invalid, reject_unknown
 
 @dataclass(frozen=True)
 class PlantSettings:
     """Drive, rate and clocking of the plant (SI units in the names)."""
 
-    drive_mode: str = "torque"  # torque: motor torque input; velocity: prescribed ω_r
-    torque_nm: float = 10000.0  # open-loop motor torque (paper §3: 10 kN·m)
-    velocity_rad_s: float = 5.0  # open-loop turntable velocity (paper §3.2: 5 rad/s)
-    rate_hz: float = 100.0  # publication and control rate
-    max_step_s: float = 0.01  # longest RK4 sub-step inside one control period
-    clock_mode: str = "realtime"  # realtime: paced by the wall clock; lockstep: waits for commands
-    real_time_factor: float = 1.0  # simulated seconds per wall-clock second (realtime mode)
-    command_timeout_s: float = 0.5  # silence after which command_fallback applies
-    command_fallback: str = "zero"  # zero: motor torque 0; hold: keep the last command
-    max_torque_nm: float = 50000.0  # commands beyond ±this are clamped
+    drive_mode: str = param("torque", "torque: turntable driven by a motor torque; velocity: prescribed "
+                            "turntable speed", choices=("torque", "velocity"))
+    torque_nm: float = param(10000.0, "open-loop motor torque until the first torque command arrives "
+                             "(paper §3: 10 kN·m)", "N·m")
+    velocity_rad_s: float = param(5.0, "open-loop turntable velocity until the first velocity command arrives "
+                                  "(paper §3.2: 5 rad/s)", "rad/s")
+    rate_hz: float = param(100.0, "control and publication rate (one integration period = 1/rate_hz)", "Hz",
+                           rule="> 0", high=1000.0)
+    max_step_s: float = param(0.01, "longest RK4 sub-step inside one control period", "s", rule="> 0")
+    clock_mode: str = param("realtime", "realtime: paced by the wall clock; lockstep: waits for a command after "
+                            "each state", choices=("realtime", "lockstep"), live=False)  # it sets the QoS
+    real_time_factor: float = param(1.0, "simulated seconds per wall-clock second in realtime mode", "1",
+                                    rule="> 0")
+    command_timeout_s: float = param(0.5, "wall-clock silence after which command_fallback applies", "s",
+                                     rule="> 0")
+    command_fallback: str = param("zero", "zero: motor torque (or velocity) 0 on timeout; hold: keep the last "
+                                  "command", choices=("zero", "hold"))
+    max_torque_nm: float = param(50000.0, "torque commands beyond +/- this are clamped (and counted)", "N·m",
+                                 rule="> 0")
 
     def __post_init__(self) -> None:
-        as_numbers(self, CHOICES, finite=True)
-        require(self, ("rate_hz", "max_step_s", "real_time_factor", "command_timeout_s", "max_torque_nm"), "> 0")
-        if self.rate_hz > 1000.0:
-            raise invalid("rate_hz", self.rate_hz, "must be at most 1000 Hz")
+        check(self)
         if abs(self.torque_nm) > self.max_torque_nm:
             raise invalid("torque_nm", self.torque_nm, f"exceeds max_torque_nm={self.max_torque_nm!r}",
                           "max_torque_nm")

@@ -91,21 +91,27 @@ def _check_positive(name: str, value) -> float:
 def _phi(z: np.ndarray, order: int) -> list[np.ndarray]:
     """``[φ_0(z), …, φ_order(z)]`` elementwise (φ_0 = exp, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z).
 
-    The recurrence cancels for small ``|z|``; there the Taylor series
-    ``φ_k(z) = Σ_m z^m/(m + k)!`` is summed instead.
+    The recurrence cancels for small ``|z|``; there (``|z| < 1``) the Taylor
+    series ``φ_k(z) = Σ_m z^m/(m + k)!`` is summed instead.
     """
     z = np.asarray(z, dtype=complex)
-    small = np.abs(z) < 1.0
-    zs = np.where(small, z, 0.0)
-    zl = np.where(small, 1.0, z)
+    small = np.flatnonzero(np.abs(z) < 1.0)
+    zl = z.copy()
+    zl[small] = 1.0
+    zs = z[small]
     out = [np.exp(z)]
     for k in range(1, order + 1):
-        large = (out[-1] - 1.0 / math.factorial(k - 1)) / zl
-        series = np.zeros_like(z)
-        for m in range(24, -1, -1):  # Horner, |z| < 1: the next term is below 1e-25
-            series = series * zs + 1.0 / math.factorial(m + k)
-        out.append(np.where(small, series, large))
+        phi = (out[-1] - _INV_FACTORIAL[k - 1]) / zl
+        if len(small):
+            series = np.zeros(len(small), dtype=complex)
+            for m in range(20, -1, -1):  # Horner; |z| < 1: the first term left out is below 1e-19
+                series = series * zs + _INV_FACTORIAL[m + k]
+            phi[small] = series
+        out.append(phi)
     return out
+
+
+_INV_FACTORIAL = [1.0 / math.factorial(m) for m in range(32)]
 
 
 # -- the two schemes --------------------------------------------------------------------
@@ -374,11 +380,13 @@ class _ExponentialEngine(_Engine):
         s_c, s_d, rate = self._slip[direction]
         exp = math.exp
         w0, sEh, sE, sI = (rows @ q).real
-        F0 = s_c + s_d * exp(rate * w0)  # friction.slip_friction, with the law's constants
+        # friction.slip_friction s_c + s_d·exp(r·ω_b) with the law's constants, its exponent clipped to
+        # the slip side (r·ω_b <= 0): a stage that overshoots ω_b = 0 sees T_sb, not a growing exponential
+        F0 = s_c + s_d * exp(min(rate * w0, 0.0))
         base = sEh + u * ub
-        Fa = s_c + s_d * exp(rate * (base + F0 * uw))
-        Fb = s_c + s_d * exp(rate * (base + Fa * uw))
-        Fc = s_c + s_d * exp(rate * (sE + u * (ub2 + ub) + F0 * (uw2 - uw) + 2.0 * Fb * uw))
+        Fa = s_c + s_d * exp(min(rate * (base + F0 * uw), 0.0))
+        Fb = s_c + s_d * exp(min(rate * (base + Fa * uw), 0.0))
+        Fc = s_c + s_d * exp(min(rate * (sE + u * (ub2 + ub) + F0 * (uw2 - uw) + 2.0 * Fb * uw), 0.0))
         S = Fa + Fb
         return e * q + M @ np.array((u, F0, S, Fc)), theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic
 
@@ -455,7 +463,12 @@ class StringStepper:
         self.velocity_drive = drive_mode == "velocity"
         engine = _ExponentialEngine if method == "exponential" else _RK4Engine
         self._engine = engine(model, self.velocity_drive)
-        self._sub = (None, 1, 0.0)
+        law = self._engine.law
+        slope = law.RW_db * law.decay  # the steepest fall of the slip friction, at rest [N·m·s/rad]
+        #: exponential: the friction is sampled explicitly, so a slip sub-step must resolve the bit's
+        #: friction time J_bit/|dT_fb/dω_b| (shorter steps are unstable); rk4: no extra bound
+        self.slip_step_limit = (self.model.J[-1] / slope if method == "exponential" and slope > 0.0 else math.inf)
+        self._sub = (None, 0.0, 0.0)
         self._internal = (None, None)  # (last returned StringState, its engine state): no re-packing in a loop
 
     # -- the state ------------------------------------------------------------------
@@ -516,10 +529,13 @@ class StringStepper:
 
     # -- the loop -------------------------------------------------------------------
     def _sub_steps(self, dt: float):
+        """``(dt, stuck sub-step, slip sub-step)``: ``dt`` cut into equal sub-steps of at most the bound."""
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ParameterError(f"step dt={dt!r}: must be a finite number > 0 s")
-        n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
-        self._sub = sub = (dt, n_sub, dt / n_sub)
+
+        def length(bound):
+            return dt / max(1, math.ceil(dt / bound - 1e-9))
+        self._sub = sub = (dt, length(self.max_step), length(min(self.max_step, self.slip_step_limit)))
         return sub
 
     def step(self, t: float, x, stuck: bool, direction: float, u: float, dt: float):
@@ -527,7 +543,7 @@ class StringStepper:
         sub = self._sub
         if sub[0] != dt:
             sub = self._sub_steps(dt)
-        _, n_sub, h_nom = sub
+        _, h_stuck, h_slip = sub
         engine = self._engine
         if self.velocity_drive:
             x = engine.set_top_speed(x, u)
@@ -537,6 +553,7 @@ class StringStepper:
         remaining = dt
         g_now = None
         while remaining > 1e-15:
+            h_nom = h_stuck if stuck else h_slip
             h = h_nom if remaining > h_nom * (1 + 1e-9) else remaining
             x_new = scheme(x, stuck, direction, u, h)
             g_new = g(x_new, stuck, direction, u)

@@ -12,7 +12,6 @@ import signal
 import sys
 import threading
 
-from drillstring_sim.core.errors import ParameterError
 
 #: SIGINT (Ctrl-C), SIGTERM (also the parent-death signal of :mod:`drillstring_sim.ros.supervision`) and
 #: SIGHUP (a closing terminal): each sets the stop event, so a writer finishes its file
@@ -81,12 +80,6 @@ def init_ros(exe: str, args: list[str]) -> int | None:
         print(f"{exe}: error: {str(exc).splitlines()[0] if str(exc) else exc!r}", file=sys.stderr)
         return 2
     return None
-
-
-def check_priority(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 99:
-        raise ParameterError(f"parameter realtime_priority={value!r}: expected an integer 0-99 (0: off)")
-    return value
 
 
 def set_priority(priority: int, logger) -> None:

@@ -27,56 +27,50 @@ Run ``plant_node --help`` for the parameters.
 from __future__ import annotations
 
 import gc
-import math
 import sys
+from dataclasses import dataclass
 
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core.errors import ParameterError
-from drillstring_sim.core.parameters import DESCRIPTIONS as MODEL_DESCRIPTIONS
-from drillstring_sim.core.parameters import UNITS as MODEL_UNITS
 from drillstring_sim.core.parameters import PlantParameters
-from drillstring_sim.core.plant_settings import CHOICES, PlantSettings
+from drillstring_sim.core.plant_settings import PlantSettings
+from drillstring_sim.core.schema import check_value, defaults, help_lines, param, specs
 from drillstring_sim.ros.node_args import check_user_args
-from drillstring_sim.ros.node_runtime import (check_priority, default_localhost_discovery, init_ros, make_executor,
-                                          set_priority, shutdown, stop_on_signals)
+from drillstring_sim.ros.node_runtime import (default_localhost_discovery, init_ros, make_executor, set_priority,
+                                              shutdown, stop_on_signals)
 
-SETTING_DESCRIPTIONS = {
-    "drive_mode": ("torque: turntable driven by a motor torque; velocity: prescribed turntable speed", ""),
-    "torque_nm": ("open-loop motor torque until the first torque command arrives", "N·m"),
-    "velocity_rad_s": ("open-loop turntable velocity until the first velocity command arrives", "rad/s"),
-    "rate_hz": ("control and publication rate (one integration period = 1/rate_hz)", "Hz"),
-    "max_step_s": ("longest RK4 sub-step inside one control period", "s"),
-    "clock_mode": ("realtime: paced by the wall clock; lockstep: waits for a command after each state", ""),
-    "real_time_factor": ("simulated seconds per wall-clock second in realtime mode", "1"),
-    "command_timeout_s": ("wall-clock silence after which command_fallback applies", "s"),
-    "command_fallback": ("zero: motor torque (or velocity) 0 on timeout; hold: keep the last command", ""),
-    "max_torque_nm": ("torque commands beyond +/- this are clamped (and counted)", "N·m"),
-}
-#: Node-only parameters (not part of the core): name -> (default, description).
-NODE_PARAMETERS = {
-    "quantities_rate_hz": (100.0, "rate of the per-quantity Float64 topics and bit/stuck [Hz] "
-                                  "(at most rate_hz; joint_states always runs at rate_hz)"),
-    "clock_rate_hz": (100.0, "rate of /clock [Hz] (at most rate_hz; every /clock costs each sim-time "
-                             "node a callback)"),
-    "expect_controller": (True, "lockstep: wait for a command after each state (false: run open loop "
-                                "as fast as possible)"),
-    "step_periods": (1, "number of control periods the ~/step service advances"),
-    "start_paused": (False, "start paused (use the ~/resume or ~/step services)"),
-    "pause_at_s": (0.0, "pause when the simulated time reaches this [s] (0: never)"),
-    "executor": ("events", "rclpy executor of the loop: events (faster) | single_threaded"),
-    "realtime_priority": (0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; needs "
-                             "CAP_SYS_NICE)"),
-    "lockstep_give_up_s": (10.0, "lockstep: wall-clock silence of the controller after which the plant stops "
-                                 "waiting and applies command_fallback at real-time pace [s] (a shorter silence "
-                                 "only delays the step; no publisher on the command topic: at once)"),
-    "wait_for_subscribers": (0, "before the first state: wait until every published stream, and the command "
-                                "topic a controller publishes, has at least this many subscribers (e.g. 1 for a "
-                                "recorder), at most 30 s"),
-    "stats_file": ("", "at exit, write the number of messages published per topic to this JSON file "
-                       "('': none; drillstring bag verify compares it with a bag)"),
-}
-EXECUTORS = ("events", "single_threaded")
-START_ONLY = ("executor", "realtime_priority", "start_paused", "clock_mode", "wait_for_subscribers", "stats_file")  # clock_mode: sets the QoS
+
+@dataclass(frozen=True)
+class PlantNodeParameters:
+    """The plant node's own parameters (not part of the core)."""
+
+    quantities_rate_hz: float = param(100.0, "rate of the per-quantity Float64 topics and bit/stuck (at most "
+                                      "rate_hz; joint_states always runs at rate_hz)", "Hz", rule="> 0")
+    clock_rate_hz: float = param(100.0, "rate of /clock (at most rate_hz; every /clock costs each sim-time node a "
+                                 "callback)", "Hz", rule="> 0")
+    expect_controller: bool = param(True, "lockstep: wait for a command after each state (false: run open loop as "
+                                    "fast as possible)", kind=bool)
+    step_periods: int = param(1, "number of control periods the ~/step service advances", rule=">= 1", integer=True)
+    start_paused: bool = param(False, "start paused (use the ~/resume or ~/step services)", kind=bool, live=False)
+    pause_at_s: float = param(0.0, "pause when the simulated time reaches this (0: never)", "s", rule=">= 0")
+    executor: str = param("events", "rclpy executor of the loop: events (faster) or single_threaded",
+                          choices=("events", "single_threaded"), live=False)
+    realtime_priority: int = param(0, "SCHED_FIFO priority 1-99 for this process (0: normal scheduling; needs "
+                                   "CAP_SYS_NICE)", rule=">= 0", high=99, integer=True, live=False)
+    lockstep_give_up_s: float = param(10.0, "lockstep: wall-clock silence of the controller after which the plant "
+                                      "stops waiting and applies command_fallback at real-time pace (a shorter "
+                                      "silence only delays the step; no publisher on the command topic: at once)",
+                                      "s", rule="> 0")
+    wait_for_subscribers: int = param(0, "before the first state: wait until every published stream, and the "
+                                      "command topic a controller publishes, has at least this many subscribers "
+                                      "(e.g. 1 for a recorder), at most 30 s", rule=">= 0", integer=True,
+                                      live=False)
+    stats_file: str = param("", "at exit, write the number of messages published per topic to this JSON file "
+                            "('': none; drillstring bag verify compares it with a bag)", kind=str, live=False)
+
+
+#: name → Spec of the node-only parameters
+NODE_PARAMETERS = specs(PlantNodeParameters)
 ACK_TIMEOUT_S = 12.0  # at shutdown: wait this long for subscribers to acknowledge what was published [s]
 RESEND_AFTER_S = 0.1  # lockstep: re-send the waiting state when its answer is this late, and this often [s]
 DRAIN_S = 0.2  # lockstep, plain command after a re-send: answers to the copies are awaited at most this long [s]
@@ -93,19 +87,11 @@ def _help() -> str:
         "",
         "model parameters (paper Table 1):",
     ]
-    defaults = PlantParameters()
-    for name in PlantParameters.names():
-        lines.append(f"  {name:<20} {getattr(defaults, name):<10g} {MODEL_DESCRIPTIONS[name]} [{MODEL_UNITS[name]}]")
+    lines += help_lines(PlantParameters)
     lines.append("drive and clock settings:")
-    settings = PlantSettings()
-    for name in PlantSettings.names():
-        text, unit = SETTING_DESCRIPTIONS[name]
-        value = getattr(settings, name)
-        choices = f" ({' | '.join(CHOICES[name])})" if name in CHOICES else ""
-        lines.append(f"  {name:<20} {value!s:<10} {text}{choices}{f' [{unit}]' if unit else ''}")
+    lines += help_lines(PlantSettings)
     lines.append("node parameters:")
-    for name, (value, text) in NODE_PARAMETERS.items():
-        lines.append(f"  {name:<20} {value!s:<10} {text}")
+    lines += help_lines(PlantNodeParameters)
     lines += [
         "",
         f"publishes  {ifc.JOINT_STATES} (sensor_msgs/JointState, joints turntable, bit), the Float64",
@@ -125,41 +111,8 @@ def validate_node_parameters(values: dict) -> dict:
     unknown = sorted(set(values) - set(NODE_PARAMETERS))
     if unknown:
         raise ParameterError(f"unknown plant node parameter {unknown[0]!r}")
-    v = {name: values.get(name, default) for name, (default, _) in NODE_PARAMETERS.items()}
-    for name in ("quantities_rate_hz", "clock_rate_hz"):
-        x = v[name]
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
-            raise ParameterError(f"parameter {name}={x!r}: expected a number > 0 Hz")
-        v[name] = float(x)
-    x = v["lockstep_give_up_s"]
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
-        raise ParameterError(f"parameter lockstep_give_up_s={x!r}: expected a number > 0 s")
-    v["lockstep_give_up_s"] = float(x)
-    x = v["pause_at_s"]
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x >= 0):
-        raise ParameterError(f"parameter pause_at_s={x!r}: expected a number >= 0 s (0: never)")
-    v["pause_at_s"] = float(x)
-    n = v["wait_for_subscribers"]
-    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-        raise ParameterError(f"parameter wait_for_subscribers={n!r}: expected an integer >= 0")
-    if not isinstance(v["stats_file"], str):
-        raise ParameterError(f"parameter stats_file={v['stats_file']!r}: expected a file path ('' for none)")
-    for name in ("expect_controller", "start_paused"):
-        if not isinstance(v[name], bool):
-            raise ParameterError(f"parameter {name}={v[name]!r}: expected true or false")
-    n = v["step_periods"]
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ParameterError(f"parameter step_periods={n!r}: expected an integer >= 1")
-    if v["executor"] not in EXECUTORS:
-        raise ParameterError(f"parameter executor={v['executor']!r}: expected one of {', '.join(EXECUTORS)}")
-    check_priority(v["realtime_priority"])
-    return v
-
-
-def _unit(name: str) -> str:
-    if name in MODEL_UNITS:
-        return MODEL_UNITS[name]
-    return SETTING_DESCRIPTIONS.get(name, ("", ""))[1]
+    v = {**defaults(PlantNodeParameters), **values}
+    return {name: check_value(name, v[name], spec) for name, spec in NODE_PARAMETERS.items()}
 
 
 def main(argv: list[str] | None = None) -> int:

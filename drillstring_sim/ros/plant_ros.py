@@ -14,7 +14,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -29,10 +29,11 @@ from drillstring_sim.core.model import outputs
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.ros.plant_loop import (DurationHistogram, LatestCommand, Lockstep, LoopStatistics, PacingSchedule,
                                         stamp_ns, time_to_ns)
-from drillstring_sim.ros.plant_node import (CHOICES, DRAIN_S, MODEL_DESCRIPTIONS, NODE_PARAMETERS,
-                                        RESEND_AFTER_S, SETTING_DESCRIPTIONS, START_ONLY, STREAM_DEPTH,
-                                        SUBSCRIBER_WAIT_S, _unit, validate_node_parameters)
 from drillstring_sim.core.plant_settings import PlantSettings
+from drillstring_sim.core.schema import defaults, specs
+from drillstring_sim.ros.descriptors import declare, log_rejections
+from drillstring_sim.ros.plant_node import (DRAIN_S, NODE_PARAMETERS, RESEND_AFTER_S, STREAM_DEPTH, SUBSCRIBER_WAIT_S,
+                                           PlantNodeParameters, validate_node_parameters)
 
 RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
@@ -138,18 +139,10 @@ class PlantNode(Node):
 
     # -- parameters -----------------------------------------------------
     def _declare(self) -> None:
-        defaults = {**PlantParameters().as_dict(),
-                    **{n: getattr(PlantSettings(), n) for n in PlantSettings.names()}}
-        for name, value in defaults.items():
-            text = MODEL_DESCRIPTIONS.get(name) or SETTING_DESCRIPTIONS[name][0]
-            unit = _unit(name)
-            if name in CHOICES:
-                text += f" ({' | '.join(CHOICES[name])})"
-            desc = ParameterDescriptor(description=f"{text}{f' [{unit}]' if unit else ''}",
-                                       dynamic_typing=True)
-            self.declare_parameter(name, value, desc)
-        for name, (value, text) in NODE_PARAMETERS.items():
-            self.declare_parameter(name, value, ParameterDescriptor(description=text, dynamic_typing=True))
+        declare(self, specs(PlantParameters), defaults(PlantParameters), labels=True)
+        declare(self, specs(PlantSettings), defaults(PlantSettings))
+        declare(self, NODE_PARAMETERS, defaults(PlantNodeParameters))
+        log_rejections(self, {**specs(PlantParameters), **specs(PlantSettings), **NODE_PARAMETERS}, labels=True)
 
     def _read_start_parameters(self) -> None:
         overrides = getattr(self, "_parameter_overrides", {})
@@ -186,9 +179,6 @@ class PlantNode(Node):
     def _on_set_parameters(self, parameters):
         changes = {p.name: p.value for p in parameters}
         try:
-            for name in START_ONLY:
-                if name in changes:
-                    raise ParameterError(f"parameter {name}: set at start only")
             model = {k: v for k, v in changes.items() if k in PlantParameters.names()}
             sets = {k: v for k, v in changes.items() if k in PlantSettings.names()}
             params = PlantParameters.from_mapping(model, base=self.params) if model else self.params

@@ -26,6 +26,7 @@ from typing import Any
 import yaml
 
 from drillstring_pid.pid import PIDGains
+from drillstring_pid.registry import controller_names
 from drillstring_sim.core.errors import ConfigError, ParameterError
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant_settings import PlantSettings
@@ -33,8 +34,8 @@ from drillstring_sim.core.validation import choice, invalid
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
-#: Controllers a case may name (``drillstring_pid.controllers.CONTROLLERS``), or ``none`` for open loop.
-CONTROLLERS = ("none", "pid", "softspeed", "ztorque", "stiff-pi")
+#: Controllers a case may name (the registry's), or ``none`` for open loop.
+CONTROLLERS = ("none", *controller_names())
 RUN_KEYS = ("duration_s", "controller", "description")
 #: ROS parameters every node accepts; ignored by the core.
 ROS_KEYS = ("use_sim_time",)

@@ -9,8 +9,8 @@ SSI (last window and cumulative), stick-time fraction, peak and RMS motor
 torque and the energy delivered by the motor; a table on the terminal, a CSV
 and a PNG overlaying the bit velocities.
 
-Built-in controllers: ``pid`` (``pid_node``), ``softspeed``, ``ztorque``,
-``stiff-pi`` (``*_node`` of :mod:`drillstring_pid.ros.controller_node`).
+Built-in controllers: those of :data:`drillstring_pid.registry.REGISTRY`
+(``pid`` runs ``pid_node``, ``softspeed`` ``softspeed_node`` ...).
 ``--external 'CMD'`` runs any executable speaking the contract (it gets the
 case as a ROS parameter file in ``$DRILLSTRING_PARAMS_FILE``).
 
@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from drillstring_pid.controllers import CONTROLLERS, case_gains, make
+from drillstring_pid.registry import REGISTRY, case_gains, make
 from drillstring_sim.studies.cases import NAMESPACE, case_names, load_case, parse_set
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
 from drillstring_sim.core.errors import ConfigError, ParameterError
@@ -56,9 +56,7 @@ from drillstring_sim.ros.supervision import popen
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core import metrics as M
 
-EXECUTABLES = {"pid": "pid_node", "softspeed": "softspeed_node", "ztorque": "ztorque_node",
-               "stiff-pi": "stiff_pi_node"}
-DEFAULT_CONTROLLERS = "pid,softspeed,ztorque,stiff-pi"
+DEFAULT_CONTROLLERS = ",".join(REGISTRY)
 RESULT_KEYS = ("first_breakaway_s", "settling_time_bit_s", "ssi_last_window", "ssi_cumulative",
                "stick_time_fraction", "peak_torque_nm", "rms_torque_nm", "energy_j")
 BAND_RAD_S = 0.3
@@ -178,7 +176,7 @@ def write_params(case, path: Path, duration: float, controllers) -> None:
         if name == "pid":
             continue
         gains = case_gains(case, name)
-        section = CONTROLLERS[name][2]
+        section = REGISTRY[name].section
         defaults = type(gains)()
         values = {}
         for key in type(gains).names():
@@ -525,8 +523,8 @@ def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     for n in names:
-        if n not in CONTROLLERS:
-            raise ParameterError(f"--controllers: unknown controller {n!r} (known: {', '.join(CONTROLLERS)})")
+        if n not in REGISTRY:
+            raise ParameterError(f"--controllers: unknown controller {n!r} (known: {', '.join(REGISTRY)})")
     if len(set(names)) != len(names):
         raise ParameterError("--controllers: a controller is given twice")
     externals = []
@@ -601,7 +599,7 @@ def _run_ros(case, names, externals, duration, out_dir, args, on_outcome=None) -
     write_params(case, params, duration, names)
     log_dir = out_dir / "logs"
     log_dir.mkdir(exist_ok=True)
-    runs = [(n, [_executable(EXECUTABLES[n]), "--ros-args", "--params-file", str(params)]) for n in names]
+    runs = [(n, [_executable(REGISTRY[n].executable), "--ros-args", "--params-file", str(params)]) for n in names]
     runs += externals
     for _, argv in externals:
         import shutil

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from drillstring_pid import controllers
+from drillstring_pid import registry
 from drillstring_sim.studies.cases import Case
 from drillstring_sim.core.metrics import summarize
 from drillstring_sim.core.simulation import SimulationResult, simulate
@@ -12,7 +12,7 @@ def make_controller(case: Case):
     """The case's controller as a ``(t, y) -> u`` callable, or ``None`` for open loop."""
     if case.controller == "none":
         return None
-    return controllers.make(case.controller, controllers.case_gains(case, case.controller))
+    return registry.make(case.controller, registry.case_gains(case, case.controller))
 
 
 def simulate_case(case: Case, duration_s: float | None = None) -> SimulationResult:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from drillstring_pid.controllers import make_batch
+from drillstring_pid.registry import REGISTRY, case_gains, make_batch
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
 from drillstring_sim.core.batch import simulate_batch
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
@@ -113,7 +113,6 @@ def parse_values(spec: str, name: str) -> list:
 
 
 def parse_axis(text: str, controller: str) -> Axis:
-    from drillstring_pid.controllers import CONTROLLERS
 
     name, sep, spec = text.partition("=")
     name = name.strip()
@@ -122,8 +121,8 @@ def parse_axis(text: str, controller: str) -> Axis:
     values = parse_values(spec, name)
     if "." in name:
         section, _, key = name.rpartition(".")
-    elif controller not in ("none", "pid") and name in CONTROLLERS[controller][1].names():
-        section, key = CONTROLLERS[controller][2], name
+    elif controller not in ("none", "pid") and name in REGISTRY[controller].gains.names():
+        section, key = REGISTRY[controller].section, name
     else:
         ((section, body),) = parse_set([f"{name}=0"], option="--grid").items()
         key = next(iter(body))
@@ -131,17 +130,15 @@ def parse_axis(text: str, controller: str) -> Axis:
 
 
 def resolve_controller(case, controller: str | None) -> str:
-    from drillstring_pid.controllers import CONTROLLERS
 
     name = case.controller if controller is None else controller
-    if name != "none" and name not in CONTROLLERS:
-        raise ParameterError(f"--controller {name!r}: expected none or one of {', '.join(CONTROLLERS)}")
+    if name != "none" and name not in REGISTRY:
+        raise ParameterError(f"--controller {name!r}: expected none or one of {', '.join(REGISTRY)}")
     return name
 
 
 def build_points(case_name: str, axes: list[Axis], sets: list[str], controller: str) -> list[Point]:
     """One :class:`Point` per grid point: a validated case and gains, or the reason it is invalid."""
-    from drillstring_pid.controllers import case_gains
 
     path = resolve_path(case_name)
     base = read_sections(path)
@@ -441,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="fixed override for every run, e.g. velocity_rad_s=8")
     ap.add_argument("--controller", metavar="NAME",
-                    help="none, pid, softspeed, ztorque or stiff-pi (default: the case's controller)")
+                    help=f"none or one of {', '.join(REGISTRY)} (default: the case's controller)")
     ap.add_argument("--duration", type=number("seconds"), metavar="S",
                     help="simulated seconds per run (default: the case's)")
     ap.add_argument("--out", type=output_dir, default="sweep", metavar="DIR",
