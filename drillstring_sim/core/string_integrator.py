@@ -91,23 +91,25 @@ def _check_positive(name: str, value) -> float:
 def _phi(z: np.ndarray, order: int) -> list[np.ndarray]:
     """``[φ_0(z), …, φ_order(z)]`` elementwise (φ_0 = exp, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z).
 
-    The recurrence cancels for small ``|z|``; there (``|z| < 1``) the Taylor
-    series ``φ_k(z) = Σ_m z^m/(m + k)!`` is summed instead.
+    The forward recurrence cancels for small ``|z|``; there (``|z| < 1``)
+    ``φ_order`` is summed from its Taylor series ``Σ_m z^m/(m + order)!`` and
+    the lower orders follow backwards, ``φ_k = z·φ_{k+1} + 1/k!`` (stable).
     """
     z = np.asarray(z, dtype=complex)
     small = np.flatnonzero(np.abs(z) < 1.0)
     zl = z.copy()
     zl[small] = 1.0
-    zs = z[small]
     out = [np.exp(z)]
     for k in range(1, order + 1):
-        phi = (out[-1] - _INV_FACTORIAL[k - 1]) / zl
-        if len(small):
-            series = np.zeros(len(small), dtype=complex)
-            for m in range(20, -1, -1):  # Horner; |z| < 1: the first term left out is below 1e-19
-                series = series * zs + _INV_FACTORIAL[m + k]
-            phi[small] = series
-        out.append(phi)
+        out.append((out[-1] - _INV_FACTORIAL[k - 1]) / zl)
+    if len(small):
+        zs = z[small]
+        series = np.zeros(len(small), dtype=complex)
+        for m in range(20, -1, -1):  # Horner; |z| < 1: the first term left out is below 1e-19
+            series = series * zs + _INV_FACTORIAL[m + order]
+        for k in range(order, -1, -1):
+            out[k][small] = series
+            series = series * zs + _INV_FACTORIAL[k - 1] if k else series
     return out
 
 
@@ -220,17 +222,17 @@ class _Phase:
 
     def __init__(self, A, free, b_u, b_f, functionals, u_coefficients):
         lam, V = np.linalg.eig(A[np.ix_(free, free)])
-        condition = np.linalg.cond(V)
+        W = np.linalg.inv(V)
+        condition = np.linalg.norm(V, 1) * np.linalg.norm(W, 1)
         if not condition < _MAX_CONDITION:
             raise ParameterError(f"string model: the modes of a phase are nearly defective (eigenvector condition "
                                  f"{condition:.3g}); use method='rk4' or less damping")
-        W = np.linalg.inv(V)
         keep = lam.imag >= 0.0  # numpy returns exact conjugate pairs; real modes have Im λ == 0
         mult = np.where(lam[keep].imag > 0.0, 2.0, 1.0)
         self.lam = lam[keep]
         self.W = W[keep]
         self.V = V[:, keep] * mult
-        self.free = free
+        self.free = np.asarray(free)
         self.beta = self.W @ b_u
         self.w = None if b_f is None else self.W @ b_f
         self.R = functionals[:, free] @ self.V  # output rows over the kept modes
