@@ -46,6 +46,7 @@ TARGET_RTF = 5.0
 EXTERNAL = str(REPO / "examples" / "external_controller.py")
 CONTROLLERS = {  # name: (drillstring run arguments, examples/external_controller.py stamped:= or None)
     "pid_node (stamped)": (["--controller", "pid"], None),
+    "pid in-process": (["--controller", "pid", "--in-process"], None),
     "external stamped": (["--controller", "none", "--set", "expect_controller=true"], "true"),
     "external Float64": (["--controller", "none", "--set", "expect_controller=true"], "false"),
 }
@@ -214,7 +215,7 @@ def floor(seconds: float) -> float:
     return float(out.split()[-1])
 
 
-def table(repeats: int, floor_seconds: float, timeout: float) -> list[dict]:
+def table(repeats: int, floor_seconds: float, timeout: float, only: list[str] | None = None) -> list[dict]:
     print(f"\nlockstep round trips: drillstring run fig12, plant + controller, steps/s from the plant's stamps, "
           f"median of the runs of {repeats} that exited 0; floor: rclpy ping-pong, {floor_seconds:g} s, measured "
           f"right before each row")
@@ -223,6 +224,8 @@ def table(repeats: int, floor_seconds: float, timeout: float) -> list[dict]:
     rows = []
     for rate, sim_s, extra in RATES:
         for name, (ctrl_args, external) in CONTROLLERS.items():
+            if only and name not in only:
+                continue
             for writers in (False, True):
                 fl = floor(floor_seconds)
                 runs = []
@@ -274,6 +277,16 @@ def summary(main_rows: list[dict] | None, tab: list[dict] | None) -> None:
             print(f"| {r['rate']:g} Hz | {r['controller']} | {r['writers']} | {r['steps_s']:.0f} | "
                   f"{r['rtf_plant']:.2f} | {r['floor']:.0f} | {r['ratio']:.2f} | {r['resent']} | {r['bag']} | "
                   f"{r['exits']} |")
+        two = {(r["rate"], r["writers"]): r for r in tab if r["controller"] == "pid_node (stamped)"}
+        composed = [(r, two.get((r["rate"], r["writers"]))) for r in tab if r["controller"] == "pid in-process"]
+        if any(b for _, b in composed):
+            print("\nIn-process (plant and PID on one executor, `drillstring run --in-process`) against two "
+                  "processes, steps/s side by side in this run:\n")
+            print("| rate | writers | two processes | in-process | ratio |\n|---|---|---|---|---|")
+            for a, b in composed:
+                if b:
+                    print(f"| {a['rate']:g} Hz | {a['writers']} | {b['steps_s']:.0f} | {a['steps_s']:.0f} | "
+                          f"{a['steps_s'] / b['steps_s']:.2f} |")
 
 
 def main(argv=None) -> int:
@@ -283,6 +296,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="cold runs of the main job (default 5)")
     ap.add_argument("--repeats", type=int, default=5, help="runs per table row, the median shown (default 5)")
     ap.add_argument("--floor-seconds", type=float, default=3.0, help="measured ping-pong span per row (default 3)")
+    ap.add_argument("--rows", type=lambda s: s.split(","), default=None, metavar="A,B",
+                    help=f"only these controller rows of the table (of: {', '.join(CONTROLLERS)})")
     ap.add_argument("--timeout", type=float, default=300.0, help="wall seconds before a run is stopped")
     ap.add_argument("--role", choices=("ping", "pong"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -292,7 +307,7 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     print(f"load average at start: {loadavg()} on {os.cpu_count()} cores")
     main_rows = main_job(args.runs, args.timeout) if args.main or both else None
-    tab = table(args.repeats, args.floor_seconds, args.timeout) if args.table or both else None
+    tab = table(args.repeats, args.floor_seconds, args.timeout, args.rows) if args.table or both else None
     summary(main_rows, tab)
     print(f"\nload average at end: {loadavg()}; {time.monotonic() - t0:.0f} s in all")
     rows = (main_rows or []) + (tab or [])

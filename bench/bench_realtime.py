@@ -109,16 +109,9 @@ def start(argv, env, log):
 
 
 def stop(proc):
-    import signal
+    from drillstring_sim.ros.supervision import stop as supervised_stop
 
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if proc.poll() is not None:
-            return
-        proc.send_signal(sig)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            continue
+    supervised_stop(proc, 5.0)
 
 
 def realtime(seconds: float, executor: str, priority: int, extra: tuple[str, ...] = ()) -> dict:

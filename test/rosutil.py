@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -145,18 +144,10 @@ class Processes:
 
     @staticmethod
     def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int:
-        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if proc.poll() is not None:
-                break
-            try:
-                proc.send_signal(sig)
-            except ProcessLookupError:
-                break
-            try:
-                proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                continue
+        """SIGINT, then SIGTERM, then SIGKILL (drillstring's own supervisor); returns the exit code."""
+        from drillstring_sim.ros.supervision import stop
+
+        stop(proc, timeout)
         return proc.wait()
 
     def stop_all(self) -> None:

@@ -129,15 +129,20 @@ def run(kind: str, argv: list[str]) -> int:
         pass
     finally:
         if node is not None:
-            from rclpy.duration import Duration
-
-            if not node.pub.wait_for_all_acked(Duration(seconds=4)):  # a recorder behind gets the last commands
-                node.get_logger().warning(f"{ifc.JOINT_COMMAND}: not acknowledged within 4 s by every one of its "
-                                          f"{node.pub.get_subscription_count()} subscriber(s): some of the last "
-                                          f"commands may be missing there")
-            node.write_stats()
+            finish(node)
         shutdown(node)
     return 0
+
+
+def finish(node) -> None:
+    """At the end of a controller's run: let subscribers acknowledge the last commands, write the stats."""
+    from rclpy.duration import Duration
+
+    if not node.pub.wait_for_all_acked(Duration(seconds=4)):  # a recorder behind gets the last commands
+        node.get_logger().warning(f"{ifc.JOINT_COMMAND}: not acknowledged within 4 s by every one of its "
+                                  f"{node.pub.get_subscription_count()} subscriber(s): some of the last "
+                                  f"commands may be missing there")
+    node.write_stats()
 
 
 def __getattr__(name: str):

@@ -37,6 +37,7 @@ from drillstring_sim.studies.cases import CONTROLLERS as CASE_CONTROLLERS
 from drillstring_sim.studies.cases import case_names, load_case, parse_set
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
 from drillstring_sim.ros.node_runtime import STOP_SIGNALS  # each stops the run as Ctrl-C does
+from drillstring_sim.ros.supervision import stop as stop_process
 
 CLOCKS = ("lockstep", "realtime")
 STOP_TIMEOUT_S = 8.0  # per signal when stopping a child (the nodes wait up to 4 s for acknowledgements)
@@ -80,6 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--record", metavar="DIR", help="record every /drillstring topic, /clock and /diagnostics "
                                                     "to a rosbag2 MCAP bag directory (must not exist)")
     ap.add_argument("--rerun", metavar="FILE.rrd", help="write a Rerun recording of the run")
+    ap.add_argument("--in-process", action="store_true",
+                    help="run plant and controller as two nodes of one process on one executor (fewer "
+                         "context switches per step); recorder and Rerun bridge stay separate processes")
     ap.add_argument("--allow-incomplete", action="store_true",
                     help="with --record: exit 0 even when the bag does not hold every message the plant and "
                          "the controller published (the per-topic table is printed either way)")
@@ -172,17 +176,8 @@ class Child:
     def stop(self) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
         self.expected_exit = True
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.proc.poll() is not None:
-                break
-            try:
-                self.proc.send_signal(sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.proc.wait(timeout=self.stop_timeout)
-            except subprocess.TimeoutExpired:
-                _echo(f"drillstring run: {self.name} did not stop on {sig.name}")
+        stop_process(self.proc, self.stop_timeout,
+             on_timeout=lambda sig: _echo(f"drillstring run: {self.name} did not stop on {sig.name}"))
         code = self.proc.wait()
         self.thread.join(timeout=2.0)
         return code
@@ -357,6 +352,20 @@ def _check_writer(name: str, module: str, flag: str) -> str:
     return exe
 
 
+def check_outputs(args) -> None:
+    """--record and --rerun name new paths in existing directories (no run overwrites another)."""
+    if args.record and os.path.exists(args.record):
+        raise ConfigError(f"--record {args.record!r}: already exists (choose a new directory)")
+    if args.record and not os.path.isdir(os.path.dirname(os.path.abspath(args.record))):
+        raise ConfigError(f"--record {args.record!r}: directory {os.path.dirname(args.record) or '.'!r} does not exist")
+    if args.rerun and not args.rerun.endswith(".rrd"):
+        raise ParameterError(f"--rerun {args.rerun!r}: expected a FILE.rrd path")
+    if args.rerun and os.path.exists(args.rerun):
+        raise ConfigError(f"--rerun {args.rerun!r}: already exists (choose a new file)")
+    if args.rerun and not os.path.isdir(os.path.dirname(os.path.abspath(args.rerun))):
+        raise ConfigError(f"--rerun {args.rerun!r}: directory {os.path.dirname(args.rerun) or '.'!r} does not exist")
+
+
 def plan(args) -> dict:
     """Validate everything before anything starts; returns the process plan."""
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -381,16 +390,7 @@ def plan(args) -> dict:
     clock = args.clock or case.section("plant").get("clock_mode") or "lockstep"
     controller = args.controller or case.controller
     duration = float(args.duration if args.duration is not None else case.duration_s)
-    if args.record and os.path.exists(args.record):
-        raise ConfigError(f"--record {args.record!r}: already exists (choose a new directory)")
-    if args.record and not os.path.isdir(os.path.dirname(os.path.abspath(args.record))):
-        raise ConfigError(f"--record {args.record!r}: directory {os.path.dirname(args.record) or '.'!r} does not exist")
-    if args.rerun and not args.rerun.endswith(".rrd"):
-        raise ParameterError(f"--rerun {args.rerun!r}: expected a FILE.rrd path")
-    if args.rerun and os.path.exists(args.rerun):
-        raise ConfigError(f"--rerun {args.rerun!r}: already exists (choose a new file)")
-    if args.rerun and not os.path.isdir(os.path.dirname(os.path.abspath(args.rerun))):
-        raise ConfigError(f"--rerun {args.rerun!r}: directory {os.path.dirname(args.rerun) or '.'!r} does not exist")
+    check_outputs(args)
     plant_exe = find_executable("plant_node")
     if plant_exe is None:
         raise RunError("plant_node executable not found (run `make setup`)")
@@ -445,8 +445,42 @@ def plan(args) -> dict:
         if "command_timeout_s" in plant_params:
             ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
         procs.append((REGISTRY[controller].section, _node_argv(exe, params_file, ctrl_params), False))
+    if getattr(args, "in_process", False):
+        if controller == "none":
+            raise ParameterError("--in-process: needs a controller (the case's is none; give --controller)")
+        procs = compose(procs, case, controller, duration, run_tmp / "composed.yaml")
     return {"case": case, "clock": clock, "controller": controller, "duration": duration, "procs": procs,
             "stats_files": stats_files}
+
+
+def compose(procs: list, case, controller: str, duration: float, params_file: Path) -> list:
+    """The plan with plant and controller as one process (:mod:`drillstring_sim.studies.composed`).
+
+    Their ``-p`` parameters go to their own sections of one parameter file (a ``-p`` would reach both nodes).
+    """
+    import yaml
+
+    from drillstring_sim.studies.compare import write_params
+
+    section = REGISTRY[controller].section
+    nodes = {"plant": "plant", section: section}
+    write_params(case, params_file, duration, [controller])
+    doc = yaml.safe_load(params_file.read_text())
+    doc[f"{ifc.NAMESPACE}/plant"] = {"ros__parameters": case.section("plant")}  # as the plant process gets it
+    kept = []
+    for name, argv, optional in procs:
+        if name not in nodes:
+            kept.append((name, argv, optional))
+            continue
+        values = doc.setdefault(f"{ifc.NAMESPACE}/{nodes[name]}", {"ros__parameters": {}})["ros__parameters"]
+        for i, arg in enumerate(argv):
+            if argv[i - 1] == "-p":
+                key, _, value = arg.partition(":=")
+                values[key] = yaml.safe_load(value)
+    params_file.write_text(yaml.safe_dump(doc, sort_keys=False))
+    kept.append(("plant", [sys.executable, "-m", "drillstring_sim.studies.composed", controller,
+                           "--ros-args", "--params-file", str(params_file)], False))
+    return kept
 
 
 def verify_bag(bag_dir: str, stats_files: list[str]) -> tuple[bool, str]:
@@ -523,6 +557,83 @@ def _summary(monitor: Monitor, case, duration: float, wall: float) -> str:
     return "\n".join(lines)
 
 
+def connect(children: list, monitor, stopped) -> None:
+    """Wait until every process subscribed to what it needs (a child that died or a stop signal ends it)."""
+    need = expected_subscriptions([c.name for c in children])
+    deadline = time.monotonic() + CONNECT_TIMEOUT_S
+    while True:
+        dead = [c for c in children if c.poll() is not None]
+        if dead:
+            c = dead[0]
+            msg = c.last_error()
+            raise RunError(f"{c.name} {c.how()} at start" + (f": {msg}" if msg else ""))
+        if stopped():
+            raise KeyboardInterrupt
+        missing = monitor.missing_subscriptions(need)
+        if not missing:
+            break
+        if time.monotonic() > deadline:
+            raise RunError(f"processes did not connect within {CONNECT_TIMEOUT_S:g} s "
+                           f"({missing[0][0]} has not subscribed {missing[0][1]})")
+        time.sleep(0.05)
+    time.sleep(0.3)  # let the last matches complete
+
+
+def follow(children: list, plant, monitor, duration: float, t_wall0: float, stopped) -> list[str]:
+    """Show progress until the simulated ``duration`` is reached, the plant dies or stalls; the failures seen."""
+    failures = []
+    tty = sys.stderr.isatty()
+    next_progress = t_wall0 + 1.0
+    reported: set[str] = set()
+    while not stopped():
+        last = monitor.last
+        if last is not None and last[0] >= duration - 1e-9:
+            break
+        for c in children:
+            if c.poll() is not None and c.name not in reported:
+                reported.add(c.name)
+                msg = c.last_error()
+                failures.append(f"{c.name} {c.how()}")
+                print(f"drillstring run: {c.name} {c.how()} at t={last[0] if last else 0:.3f} s"
+                      + (f" ({msg})" if msg else "") + ("; stopping" if c is plant else "; the others go on"),
+                      file=sys.stderr, flush=True)
+        if plant.name in reported:
+            break
+        now = time.monotonic()
+        if now - monitor.last_wall > STALL_TIMEOUT_S:
+            failures.append(f"no state from the plant for {STALL_TIMEOUT_S:g} s")
+            print(f"drillstring run: no state from the plant for {STALL_TIMEOUT_S:g} s "
+                  f"({monitor.diag_message or 'no diagnostics'}); stopping", file=sys.stderr)
+            break
+        if now >= next_progress and last is not None:
+            next_progress = now + (0.5 if tty else 5.0)
+            rtf = last[0] / (now - t_wall0) if now > t_wall0 else 0.0
+            text = (f"t = {last[0]:8.2f} / {duration:g} s   omega_r = {last[2]:7.3f}   omega_b = {last[4]:7.3f} "
+                    f"rad/s   T_m = {last[5]:9.1f} N*m   x{rtf:.1f} real time" + _waits(monitor.diagnostics))
+            print(("\r" + text) if tty else text, end="" if tty else "\n", file=sys.stderr, flush=True)
+        time.sleep(0.05)
+    if tty:
+        print(file=sys.stderr)
+    return failures
+
+
+def report(args, p: dict, monitor, wall: float) -> list[str]:
+    """Print the run's summary (and check the bag against what was published); the failures found."""
+    failures = []
+    print(f"summary ({p['case'].name}, {p['clock']}):")
+    print(_summary(monitor, p["case"], p["duration"], wall))
+    if args.record:
+        print(f"  bag: {args.record}")
+        complete, text = verify_bag(args.record, p["stats_files"])
+        print("  " + text.replace("\n", "\n  "))
+        if not complete and not args.allow_incomplete:
+            failures.append("the bag does not hold every message published (see the table; "
+                            "--allow-incomplete to accept)")
+    if args.rerun:
+        print(f"  rerun recording: {args.rerun}")
+    return failures
+
+
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     p = plan(args)
@@ -548,59 +659,10 @@ def main(argv: list[str]) -> int:
                                   WRITER_STOP_TIMEOUT_S if writer else STOP_TIMEOUT_S))
         by_name = {c.name: c for c in children}
         plant = by_name["plant"]
-        # connect: every process subscribed to what it needs, then resume the plant
-        need = expected_subscriptions([c.name for c in children])
-        deadline = time.monotonic() + CONNECT_TIMEOUT_S
-        while True:
-            dead = [c for c in children if c.poll() is not None]
-            if dead:
-                c = dead[0]
-                msg = c.last_error()
-                raise RunError(f"{c.name} {c.how()} at start" + (f": {msg}" if msg else ""))
-            if interrupted:
-                raise KeyboardInterrupt
-            missing = monitor.missing_subscriptions(need)
-            if not missing:
-                break
-            if time.monotonic() > deadline:
-                raise RunError(f"processes did not connect within {CONNECT_TIMEOUT_S:g} s "
-                               f"({missing[0][0]} has not subscribed {missing[0][1]})")
-            time.sleep(0.05)
-        time.sleep(0.3)  # let the last matches complete
+        connect(children, monitor, lambda: interrupted)
         start_plant(monitor)
         t_wall0 = time.monotonic()
-        tty = sys.stderr.isatty()
-        next_progress = t_wall0 + 1.0
-        reported: set[str] = set()
-        while not interrupted:
-            last = monitor.last
-            if last is not None and last[0] >= duration - 1e-9:
-                break
-            for c in children:
-                if c.poll() is not None and c.name not in reported:
-                    reported.add(c.name)
-                    msg = c.last_error()
-                    failures.append(f"{c.name} {c.how()}")
-                    print(f"drillstring run: {c.name} {c.how()} at t={last[0] if last else 0:.3f} s"
-                          + (f" ({msg})" if msg else "") + ("; stopping" if c is plant else "; the others go on"),
-                          file=sys.stderr, flush=True)
-            if plant.name in reported:
-                break
-            now = time.monotonic()
-            if now - monitor.last_wall > STALL_TIMEOUT_S:
-                failures.append(f"no state from the plant for {STALL_TIMEOUT_S:g} s")
-                print(f"drillstring run: no state from the plant for {STALL_TIMEOUT_S:g} s "
-                      f"({monitor.diag_message or 'no diagnostics'}); stopping", file=sys.stderr)
-                break
-            if now >= next_progress and last is not None:
-                next_progress = now + (0.5 if tty else 5.0)
-                rtf = last[0] / (now - t_wall0) if now > t_wall0 else 0.0
-                text = (f"t = {last[0]:8.2f} / {duration:g} s   omega_r = {last[2]:7.3f}   omega_b = {last[4]:7.3f} "
-                        f"rad/s   T_m = {last[5]:9.1f} N*m   x{rtf:.1f} real time" + _waits(monitor.diagnostics))
-                print(("\r" + text) if tty else text, end="" if tty else "\n", file=sys.stderr, flush=True)
-            time.sleep(0.05)
-        if sys.stderr.isatty():
-            print(file=sys.stderr)
+        failures += follow(children, plant, monitor, duration, t_wall0, lambda: interrupted)
     except KeyboardInterrupt:
         interrupted = interrupted or signal.SIGINT
     except BaseException:
@@ -620,17 +682,7 @@ def main(argv: list[str]) -> int:
         if not monitor_ok:
             monitor.close()
     try:
-        print(f"summary ({case.name}, {clock}):")
-        print(_summary(monitor, case, duration, wall))
-        if args.record:
-            print(f"  bag: {args.record}")
-            complete, report = verify_bag(args.record, p["stats_files"])
-            print("  " + report.replace("\n", "\n  "))
-            if not complete and not args.allow_incomplete:
-                failures.append("the bag does not hold every message published (see the table; "
-                                "--allow-incomplete to accept)")
-        if args.rerun:
-            print(f"  rerun recording: {args.rerun}")
+        failures += report(args, p, monitor, wall)
     finally:
         monitor.close()
     if interrupted:

@@ -4,7 +4,7 @@ This module is the one home of the friction law: every other module (the
 model's accelerations and outputs, the integrator's fused RK4 stages and
 event functions, the numpy batch of the sweep) takes its coefficients and
 conditions from here and reads none of ``mu_sb``, ``mu_cb``, ``gamma``,
-``v_f``, ``D_v`` itself (``test/test_friction_one_home.py`` checks it).
+``v_f``, ``D_v`` itself (``test/core/test_friction_one_home.py`` checks it).
 
 All torques in N·m, velocities in rad/s.  ``T_eb`` is the driving torque the
 string applies at the bit (eq. 15).  A bit inside the zero-velocity band

@@ -802,6 +802,48 @@ class RepairReport:
         return "\n".join(lines)
 
 
+def _rewrite(f: Path, schemas, channels, messages, foreign, per_channel, topics, info, custom_data,
+             compression: str) -> Path:
+    """Write what was salvaged of ``f`` as a finished file in its place; the original becomes the returned backup."""
+    from mcap.writer import CompressionType, Writer
+
+    tmp = f.with_name(f.name + ".repair")
+    with open(tmp, "wb") as out:
+        w = Writer(out, chunk_size=1024 * 1024,
+                   compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE)
+        w.start(profile=PROFILE, library=f"drillstring repair {LIBRARY_VERSION}")
+        schema_ids = {}
+        for sid, s in schemas.items():
+            schema_ids[sid] = w.register_schema(name=s.name, encoding=s.encoding, data=s.data)
+        channel_ids = {}
+        for cid, ch in channels.items():
+            channel_ids[cid] = w.register_channel(topic=ch.topic, message_encoding=ch.message_encoding,
+                                                  schema_id=schema_ids.get(ch.schema_id, 0),
+                                                  metadata=dict(ch.metadata))
+        for m in messages:
+            w.add_message(channel_id=channel_ids[m.channel_id], log_time=m.log_time, data=m.data,
+                          publish_time=m.publish_time, sequence=m.sequence)
+        for md in foreign:
+            w.add_metadata(md.name, dict(md.metadata))
+        file_meta = build_metadata(
+            [TopicInfo(t.name, t.type, t.offered_qos, t.type_hash, t.serialization_format,
+                       per_channel.get(cid, 0)) for cid, ch in channels.items()
+             for t in [topics[ch.topic]]], [info], custom_data=custom_data)
+        w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+            file_meta, sort_keys=False, default_flow_style=False)})
+        w.finish()
+        out.flush()
+        os.fsync(out.fileno())
+    backup = f.with_name(f.name + ".orig")
+    n = 1
+    while backup.exists():
+        backup = f.with_name(f"{f.name}.orig{n}")
+        n += 1
+    os.replace(f, backup)
+    os.replace(tmp, f)
+    return backup
+
+
 def repair(path, *, compression: str = "none") -> RepairReport:
     """Salvage every MCAP file of a bag into a finished, indexed file and write a fresh metadata.yaml.
 
@@ -810,7 +852,6 @@ def repair(path, *, compression: str = "none") -> RepairReport:
     holds, up to the first unreadable record); the original is kept beside it
     as ``<file>.orig`` so nothing is lost.
     """
-    from mcap.writer import CompressionType, Writer
 
     path = Path(path)
     if not path.exists():
@@ -857,41 +898,8 @@ def repair(path, *, compression: str = "none") -> RepairReport:
             t.message_count += per_channel.get(cid, 0)
         if result.intact:
             continue
-        tmp = f.with_name(f.name + ".repair")
-        with open(tmp, "wb") as out:
-            w = Writer(out, chunk_size=1024 * 1024,
-                       compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE)
-            w.start(profile=PROFILE, library=f"drillstring repair {LIBRARY_VERSION}")
-            schema_ids = {}
-            for sid, s in schemas.items():
-                schema_ids[sid] = w.register_schema(name=s.name, encoding=s.encoding, data=s.data)
-            channel_ids = {}
-            for cid, ch in channels.items():
-                channel_ids[cid] = w.register_channel(topic=ch.topic, message_encoding=ch.message_encoding,
-                                                      schema_id=schema_ids.get(ch.schema_id, 0),
-                                                      metadata=dict(ch.metadata))
-            for m in messages:
-                w.add_message(channel_id=channel_ids[m.channel_id], log_time=m.log_time, data=m.data,
-                              publish_time=m.publish_time, sequence=m.sequence)
-            for md in foreign:
-                w.add_metadata(md.name, dict(md.metadata))
-            file_meta = build_metadata(
-                [TopicInfo(t.name, t.type, t.offered_qos, t.type_hash, t.serialization_format,
-                           per_channel.get(cid, 0)) for cid, ch in channels.items()
-                 for t in [topics[ch.topic]]], [info], custom_data=custom_data)
-            w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-                file_meta, sort_keys=False, default_flow_style=False)})
-            w.finish()
-            out.flush()
-            os.fsync(out.fileno())
-        backup = f.with_name(f.name + ".orig")
-        n = 1
-        while backup.exists():
-            backup = f.with_name(f"{f.name}.orig{n}")
-            n += 1
-        os.replace(f, backup)
-        os.replace(tmp, f)
-        result.backup = backup
+        result.backup = _rewrite(f, schemas, channels, messages, foreign, per_channel, topics, info,
+                                 custom_data, compression)
     meta = build_metadata(topics.values(), infos, custom_data=custom_data)
     write_metadata(bag_dir, meta)
     return RepairReport(bag_dir, salvages, meta["message_count"], True)

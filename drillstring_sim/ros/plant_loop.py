@@ -3,7 +3,7 @@
 The plant node (:mod:`drillstring_sim.ros.plant_node`) only wires these classes to rclpy: it calls
 them with the wall-clock time ``now`` (seconds, monotonic) and the stamps of what it publishes
 and receives, so every protocol decision can be tested in-process with a fake clock and
-scripted message orders (``test/test_plant_loop.py``).
+scripted message orders (``test/ros/test_plant_loop.py``).
 
 Stamps are integers in nanoseconds of simulated time (``header.stamp`` of ``joint_states``).
 

@@ -150,14 +150,19 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         if node is not None:
-            node.get_logger().info(
-                f"stopped at t={node.t:.6f} s after {node.steps_total} steps "
-                f"(late {node.pacing.late_steps}, re-sent {node.states_resent}, rejected commands {node.rejected}, "
-                f"clamped {node.clamped})")
-            node.flush(ACK_TIMEOUT_S)
-            node.write_stats()
+            finish(node)
         shutdown(node)
     return code
+
+
+def finish(node) -> None:
+    """At the end of a plant's run: log where it stopped, let subscribers acknowledge everything, write the stats."""
+    node.get_logger().info(
+        f"stopped at t={node.t:.6f} s after {node.steps_total} steps "
+        f"(late {node.pacing.late_steps}, re-sent {node.states_resent}, rejected commands {node.rejected}, "
+        f"clamped {node.clamped})")
+    node.flush(ACK_TIMEOUT_S)
+    node.write_stats()
 
 
 if __name__ == "__main__":

@@ -475,19 +475,33 @@ class PlantNode(Node):
         if now > w0:
             self.achieved_rtf = (self.t - t0) / (now - w0) if self.t >= t0 else 0.0
         self.rate_window = (now, self.t)
+        waiting = self.lock.waiting_s(now) if self.settings.clock_mode == "lockstep" and not self.paused else 0.0
+        window, resend_warning = self.loop_stats.close_window()
+        if resend_warning and not self.paused:
+            self.get_logger().warning(resend_warning)
+        self._check_command_publishers()
+        values = self._diagnostic_values(now, waiting, window)
+        self.window_jitter = DurationHistogram()
+        status = DiagnosticStatus()
+        status.name = f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}"
+        status.hardware_id = "drillstring"
+        status.level, status.message = self._diagnostic_level(waiting, resend_warning)
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray()
+        _stamp(arr.header.stamp, self.t)
+        arr.status = [status]
+        self.pub_diag.publish(arr)
+
+    def _diagnostic_values(self, now: float, waiting: float, window: dict) -> dict[str, str]:
+        """The key-values of this /diagnostics window (docs/interfaces.md lists them)."""
         s = self.settings
         age = None
         if self.cmd_wall[s.drive_mode] is not None:
             age = now - self.cmd_wall[s.drive_mode]
         j, wj = self.jitter, self.window_jitter
         late_steps = self.pacing.late_steps
-        waiting = self.lock.waiting_s(now) if s.clock_mode == "lockstep" and not self.paused else 0.0
-        window, resend_warning = self.loop_stats.close_window()
-        if resend_warning and not self.paused:
-            self.get_logger().warning(resend_warning)
-        self._check_command_publishers()
         ignored = self.lock.ignored
-        values = {
+        return {
             "sim_time_s": f"{self.t:.6f}",
             "clock_mode": s.clock_mode,
             "rate_hz": f"{s.rate_hz:g}",
@@ -534,40 +548,27 @@ class PlantNode(Node):
             "theta_b_rad": repr(self.state.x[2]),
             "omega_b_rad_s": repr(self.state.x[3]),
         }
-        self.window_jitter = DurationHistogram()
-        status = DiagnosticStatus()
-        status.name = f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}"
-        status.hardware_id = "drillstring"
+
+    def _diagnostic_level(self, waiting: float, resend_warning: str | None) -> tuple[int, str]:
+        """The level and message of this window's status: the first problem found, else OK."""
+        s, j, late_steps = self.settings, self.jitter, self.pacing.late_steps
         if self.fault:
-            status.level, status.message = DiagnosticStatus.ERROR, self.fault
-        elif self.controller_lost or self.fallback_active:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"no controller: command_fallback={s.command_fallback} applied"
-        elif self.answer_late:
-            status.level = DiagnosticStatus.WARN
-            status.message = (f"lockstep: controller lost? no command on {self._cmd_topic()} for "
-                              f"{waiting:.1f} s after the state at t={self.t:.6f} s; "
-                              f"waiting (command_fallback after lockstep_give_up_s="
-                              f"{self.lockstep_give_up_s:g} s)")
-        elif waiting > s.command_timeout_s:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"lockstep: waiting for a command on {self._cmd_topic()}"
-        elif self.rejected or self.clamped:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"{self.rejected} command(s) rejected, {self.clamped} clamped"
-        elif resend_warning:
-            status.level, status.message = DiagnosticStatus.WARN, resend_warning
-        elif s.clock_mode == "realtime" and j.n and late_steps / j.n > 1e-3:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"{late_steps} late steps ({late_steps / j.n:.3%})"
-        else:
-            status.level = DiagnosticStatus.OK
-            status.message = "paused" if self.paused else "running"
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        arr = DiagnosticArray()
-        _stamp(arr.header.stamp, self.t)
-        arr.status = [status]
-        self.pub_diag.publish(arr)
+            return DiagnosticStatus.ERROR, self.fault
+        if self.controller_lost or self.fallback_active:
+            return DiagnosticStatus.WARN, f"no controller: command_fallback={s.command_fallback} applied"
+        if self.answer_late:
+            return DiagnosticStatus.WARN, (f"lockstep: controller lost? no command on {self._cmd_topic()} for "
+                                           f"{waiting:.1f} s after the state at t={self.t:.6f} s; waiting "
+                                           f"(command_fallback after lockstep_give_up_s={self.lockstep_give_up_s:g} s)")
+        if waiting > s.command_timeout_s:
+            return DiagnosticStatus.WARN, f"lockstep: waiting for a command on {self._cmd_topic()}"
+        if self.rejected or self.clamped:
+            return DiagnosticStatus.WARN, f"{self.rejected} command(s) rejected, {self.clamped} clamped"
+        if resend_warning:
+            return DiagnosticStatus.WARN, resend_warning
+        if s.clock_mode == "realtime" and j.n and late_steps / j.n > 1e-3:
+            return DiagnosticStatus.WARN, f"{late_steps} late steps ({late_steps / j.n:.3%})"
+        return DiagnosticStatus.OK, "paused" if self.paused else "running"
 
     # -- main loop ------------------------------------------------------------
     def _subscribers_ready(self) -> bool:

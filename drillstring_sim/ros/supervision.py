@@ -58,6 +58,37 @@ def wrap(argv: list[str]) -> list[str]:
     return [sys.executable, *flags, "-m", __name__, str(os.getpid()), "--", *argv]
 
 
+#: how a child is asked to stop: as Ctrl-C would, then terminated, then killed
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+
+
+def stop(proc, timeout: float = 5.0, *, group: bool = False, on_timeout=None) -> int | None:
+    """Stop ``proc`` (a ``Popen``): SIGINT, then SIGTERM, then SIGKILL, each after ``timeout`` s; its exit code.
+
+    ``group``: signal the child's whole process group (it was started in a session of its own).
+    ``on_timeout(sig)`` is called when the child outlived ``sig``.  None if the child could not be
+    signalled and is still running (another user's process).
+    """
+    import subprocess
+
+    for sig in STOP_SIGNALS:
+        if proc.poll() is not None:
+            break
+        try:
+            if group:
+                os.killpg(proc.pid, sig)
+            else:
+                proc.send_signal(sig)
+        except (ProcessLookupError, PermissionError):
+            break
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            if on_timeout is not None:
+                on_timeout(sig)
+    return proc.poll()
+
+
 def popen(argv, **kwargs):
     """``subprocess.Popen(argv, **kwargs)`` whose process gets SIGTERM when this process dies.
 

@@ -52,7 +52,7 @@ from drillstring_pid.registry import REGISTRY, case_gains, make
 from drillstring_sim.studies.cases import NAMESPACE, case_names, load_case, parse_set
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
 from drillstring_sim.core.errors import ConfigError, ParameterError
-from drillstring_sim.ros.supervision import popen
+from drillstring_sim.ros.supervision import popen, stop
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core import metrics as M
 
@@ -145,21 +145,6 @@ def _executable(name: str) -> str:
     if not found:
         raise ConfigError(f"executable {name!r} not found (run `make setup`)")
     return found
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if proc.poll() is not None:
-            break
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            break
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            continue
-    return proc.poll()
 
 
 def write_params(case, path: Path, duration: float, controllers) -> None:
@@ -405,7 +390,7 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
     finally:
         # the plant goes first: a plant outliving its controller would report it lost
         for p in procs:
-            _stop(p)
+            stop(p, group=True)
         for f in logs.values():
             f.close()
     # the plant's /diagnostics are the authority on lockstep answers (the harness may miss early commands)

@@ -137,12 +137,8 @@ def cycle_amplitudes(result, tail_s: float = 30.0) -> tuple[float, float]:
 
 # -- the claims ---------------------------------------------------------------------------
 
-def claims(runs: Runs) -> list[Claim]:
-    """Every claim of §3 and §4 with its measured numbers."""
-    out: list[Claim] = []
-    add = out.append
-
-    # Table 3 and eq. 7 --------------------------------------------------------------------
+def _claims_table3_eq7(runs: Runs, add) -> None:
+    """The claims of Table 3 and eq. 7."""
     for i, (name, (sb_paper, cb_paper)) in enumerate(zip(TABLE2, TABLE3_PAPER), start=1):
         p = load_case(name).plant
         ok = abs(p.T_sb - sb_paper) <= 1.0 and abs(p.T_cb - cb_paper) <= 1.0
@@ -152,7 +148,10 @@ def claims(runs: Runs) -> list[Claim]:
     add(Claim("eq7-omega-b", "eq. 7", "BHA natural frequency Ω_b", "0.169 Hz", f"{p.f_b_hz:.4f} Hz",
               abs(p.f_b_hz - 0.169) < 0.0005, NONE, True))
 
-    # Fig. 2 / 3 ------------------------------------------------------------------------------
+
+def _claims_fig2_fig3(runs: Runs, add) -> None:
+    """The claims of Fig. 2 / 3."""
+    p = PlantParameters()
     case, r = runs.get("fig2")
     period = metrics.stick_slip_period(r.t, r.stuck)
     add(Claim("fig2-period", "Fig. 2", "sustained stick-slip, period ≈ 6 s (6.0 ± 0.6 s)", "≈ 6 s",
@@ -182,7 +181,9 @@ def claims(runs: Runs) -> list[Claim]:
               abs(a_max - 13.7) <= 0.1 * 13.7 and abs(a_min + 20.8) <= 0.1 * 20.8,
               f"{GAMMA}, {DRIVE} (velocity 5 rad/s)"))
 
-    # Fig. 4 ----------------------------------------------------------------------------------
+
+def _claims_fig4(runs: Runs, add) -> None:
+    """The claims of Fig. 4."""
     _, r4 = runs.get("fig4")
     m = tail(r4)
     wr = float(np.mean(r4.omega_r[m]))
@@ -197,7 +198,9 @@ def claims(runs: Runs) -> list[Claim]:
     add(Claim("fig4-bit-range", "Fig. 4", "bit speed in steady state within 27-28 rad/s", "27 … 28 rad/s",
               f"{lo:.3f} … {hi:.3f} rad/s (no fluctuation)", lo >= 27.0 and hi <= 28.0, C_B))
 
-    # Fig. 5 ----------------------------------------------------------------------------------
+
+def _claims_fig5(runs: Runs, add) -> None:
+    """The claims of Fig. 5."""
     _, r5 = runs.get("fig5")
     tb5 = metrics.first_breakaway_time(r5.t, r5.stuck)
     add(Claim("fig5-no-restick", "Fig. 5", "μ_sb = μ_cb = 0.5: after the first breakaway the bit never sticks again",
@@ -210,7 +213,9 @@ def claims(runs: Runs) -> list[Claim]:
               f"θ_br = {np.mean(r5.theta_br[m5]):.3f} rad (p-p {np.ptp(r5.theta_br[m5]):.1e}), "
               f"ω_b = {np.mean(r5.omega_b[m5]):.3f} rad/s", float(np.ptp(r5.theta_br[m5])) < 1e-3, C_B))
 
-    # Table 2, Figs. 6-9 ------------------------------------------------------------------------
+
+def _claims_table2(runs: Runs, add) -> None:
+    """The claims of Table 2, Figs. 6-9."""
     amps = [cycle_amplitudes(runs.get(n)[1]) for n in TABLE2]
     th = [a[0] for a in amps]
     spread = (max(th[:3]) - min(th[:3])) / max(th[:3]) if max(th[:3]) > 0 else math.inf
@@ -230,7 +235,9 @@ def claims(runs: Runs) -> list[Claim]:
     add(Claim("table2-4-vs-5", "Fig. 6", "combination 4 responds more than combination 5", "4 > 5",
               f"θ_br half-amplitude {th[3]:.4f} vs {th[4]:.4f} rad", th[3] > th[4], GAMMA))
 
-    # Fig. 12-14 -------------------------------------------------------------------------------
+
+def _claims_fig12_to_14(runs: Runs, add) -> None:
+    """The claims of Fig. 12-14."""
     c12, r12 = runs.get("fig12")
     tb12 = metrics.first_breakaway_time(r12.t, r12.stuck)
     add(Claim("fig12-stuck", "Fig. 12", "PID: bit stuck for the first ≈ 32 s (28-36 s)", "32 s",
@@ -261,7 +268,9 @@ def claims(runs: Runs) -> list[Claim]:
               "no limit cycle", f"last-30 s half-amplitudes {a_theta:.1e} rad, {a_omega:.1e} rad/s",
               a_theta < 0.01 and a_omega < 0.01 and n12 == 0, "eq. 21 reading"))
 
-    # Fig. 10 ----------------------------------------------------------------------------------
+
+def _claims_fig10(runs: Runs, add) -> None:
+    """The claims of Fig. 10."""
     st10 = {n: settle_time(*runs.get(n)) for n in FIG10}
     ki = {n: runs.get(n)[0].pid.K_i for n in FIG10}
     horizon = runs.get(FIG10[0])[0].duration_s
@@ -284,7 +293,9 @@ def claims(runs: Runs) -> list[Claim]:
               ", ".join(f"K_i={ki[n]:g}: {_f(st10[n], 1)}" for n in FIG10) + " s",
               all(a > b for a, b in zip(order, order[1:])), "eq. 21 reading, horizon 150 s"))
 
-    # Fig. 11 ----------------------------------------------------------------------------------
+
+def _claims_fig11(runs: Runs, add) -> None:
+    """The claims of Fig. 11."""
     over = {}
     for n in FIG11:
         c, r = runs.get(n)
@@ -298,7 +309,9 @@ def claims(runs: Runs) -> list[Claim]:
     add(Claim("fig11-kd40", "Fig. 11", "K_d = 40: stick-slip", "stick-slip",
               f"{resticks(r40)} stick phases after breakaway", resticks(r40) > 0, f"eq. 21 reading, {GAMMA}"))
 
-    # Fig. 15 / 16 -----------------------------------------------------------------------------
+
+def _claims_fig15_fig16(runs: Runs, add) -> None:
+    """The claims of Fig. 15 / 16."""
     for fig, names, sym in (("15", FIG15, "J_r"), ("16", FIG16, "c")):
         rows = []
         ok = True
@@ -309,6 +322,14 @@ def claims(runs: Runs) -> list[Claim]:
             ok = ok and ts is not None and ts <= 100.0 and resticks(r) == 0
         add(Claim(f"fig{fig}-robust", f"Fig. {fig}", f"{sym} ± 20 %: still settles by ≈ 90 s, no stick-slip",
                   "stable by 90 s", "; ".join(rows), ok, "perturbation size ± 20 % (chosen), eq. 21 reading"))
+
+
+def claims(runs: Runs) -> list[Claim]:
+    """Every claim of §3 and §4 with its measured numbers."""
+    out: list[Claim] = []
+    for section in (_claims_table3_eq7, _claims_fig2_fig3, _claims_fig4, _claims_fig5, _claims_table2,
+                    _claims_fig12_to_14, _claims_fig10, _claims_fig11, _claims_fig15_fig16):
+        section(runs, out.append)
     return out
 
 
@@ -353,21 +374,8 @@ def _finish(fig, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def figures(runs: Runs, out: Path) -> list[Path]:
-    """One PNG per paper figure (2-16); returns the paths written."""
-    plt = _pyplot()
-    paths = []
-
-    def new(n, rows=1, cols=1, size=(8, 4.2)):
-        fig, axes = plt.subplots(rows, cols, figsize=size, constrained_layout=True, squeeze=False)
-        return fig, axes.ravel()
-
-    def save(fig, n, title):
-        path = out / f"fig{n}.png"
-        _finish(fig, path, f"Fig. {n} — {title}")
-        paths.append(path)
-
-    # Fig. 2: angles, velocity drive (chosen) and the constant-torque variant
+def _figures_2_3(runs: Runs, new, save) -> None:
+    """Figs. 2 and 3: angles (velocity drive and constant torque), bit acceleration."""
     fig, ax = new(2, 2, 1, (8, 6.5))
     for a, (case, r), what in ((ax[0], runs.get("fig2"), "turntable velocity 5 rad/s (chosen)"),
                                (ax[1], runs.get("fig2", "drive_mode=torque", "torque_nm=10000.0"),
@@ -396,7 +404,9 @@ def figures(runs: Runs, out: Path) -> list[Path]:
     ax[0].legend(loc="lower right")
     save(fig, 3, "bit angular acceleration (5 rad/s velocity drive)")
 
-    # Figs. 4, 5: angles and velocities
+
+def _figures_4_5(runs: Runs, new, save) -> None:
+    """Figs. 4 and 5: angles and velocities."""
     for n, name, title in ((4, "fig4", "no bit friction, 10 kN·m"), (5, "fig5", "μ_sb = μ_cb = 0.5, 10 kN·m")):
         fig, ax = new(n, 1, 2, (10, 4))
         _, r = runs.get(name)
@@ -411,7 +421,9 @@ def figures(runs: Runs, out: Path) -> list[Path]:
             a.legend()
         save(fig, n, title)
 
-    # Figs. 6-9: the five combinations overlaid
+
+def _figures_6_9(runs: Runs, new, save) -> None:
+    """Figs. 6-9: the five friction combinations of Table 2 overlaid."""
     combos = [runs.get(n) for n in TABLE2]
     labels = [f"{i}: μ_sb={c.plant.mu_sb:g}, μ_cb={c.plant.mu_cb:g}" for i, (c, _) in enumerate(combos, 1)]
     styles = ["-", "--", ":", "-", "-"]
@@ -435,25 +447,9 @@ def figures(runs: Runs, out: Path) -> list[Path]:
     ax[0].legend(fontsize=8)
     save(fig, 9, "relative phase plane, Table 2 combinations")
 
-    # Figs. 10, 11, 15, 16: PID studies, bit and turntable panels
-    def pid_study(n, names, label, title):
-        fig, ax = new(n, 2, 1, (9, 7))
-        for name in names:
-            c, r = runs.get(name)
-            lab = label(c)
-            ax[0].plot(r.t, r.omega_b, lw=1.0, label=lab)
-            ax[1].plot(r.t, r.omega_r, lw=1.0, label=lab)
-        for a, who in zip(ax, ("bit ω_b", "turntable ω_r")):
-            a.axhspan(12 - BAND_RAD_S, 12 + BAND_RAD_S, color="gray", alpha=0.2, lw=0)
-            a.set_xlabel("t [s]")
-            a.set_ylabel(f"{who} [rad/s]")
-            a.legend(fontsize=8, ncol=2)
-        save(fig, n, title)
 
-    pid_study(10, FIG10, lambda c: f"K_i={c.pid.K_i:g}", "PID K_p=15, K_d=12: integral gain K_i [N·m/rad]")
-    pid_study(11, FIG11, lambda c: f"K_d={c.pid.K_d:g}", "PID K_p=15, K_i=35: derivative gain K_d [N·m·s/rad]")
-
-    # Figs. 12-14: the paper's PID
+def _figures_12_14(runs: Runs, new, save) -> None:
+    """Figs. 12-14: the paper's PID."""
     c12, r12 = runs.get("fig12")
     fig, ax = new(12)
     ax[0].plot(r12.t, r12.omega_r, label="turntable ω_r")
@@ -477,6 +473,44 @@ def figures(runs: Runs, out: Path) -> list[Path]:
     ax[0].set_ylabel("relative velocity ω_br [rad/s]")
     save(fig, 14, "relative phase plane with the PID")
 
+
+def figures(runs: Runs, out: Path) -> list[Path]:
+    """One PNG per paper figure (2-16); returns the paths written."""
+    plt = _pyplot()
+    paths = []
+
+    def new(n, rows=1, cols=1, size=(8, 4.2)):
+        fig, axes = plt.subplots(rows, cols, figsize=size, constrained_layout=True, squeeze=False)
+        return fig, axes.ravel()
+
+    def save(fig, n, title):
+        path = out / f"fig{n}.png"
+        _finish(fig, path, f"Fig. {n} — {title}")
+        paths.append(path)
+
+    _figures_2_3(runs, new, save)
+    _figures_4_5(runs, new, save)
+    _figures_6_9(runs, new, save)
+
+    # Figs. 10, 11, 15, 16: PID studies, bit and turntable panels
+    def pid_study(n, names, label, title):
+        fig, ax = new(n, 2, 1, (9, 7))
+        for name in names:
+            c, r = runs.get(name)
+            lab = label(c)
+            ax[0].plot(r.t, r.omega_b, lw=1.0, label=lab)
+            ax[1].plot(r.t, r.omega_r, lw=1.0, label=lab)
+        for a, who in zip(ax, ("bit ω_b", "turntable ω_r")):
+            a.axhspan(12 - BAND_RAD_S, 12 + BAND_RAD_S, color="gray", alpha=0.2, lw=0)
+            a.set_xlabel("t [s]")
+            a.set_ylabel(f"{who} [rad/s]")
+            a.legend(fontsize=8, ncol=2)
+        save(fig, n, title)
+
+    pid_study(10, FIG10, lambda c: f"K_i={c.pid.K_i:g}", "PID K_p=15, K_d=12: integral gain K_i [N·m/rad]")
+    pid_study(11, FIG11, lambda c: f"K_d={c.pid.K_d:g}", "PID K_p=15, K_i=35: derivative gain K_d [N·m·s/rad]")
+
+    _figures_12_14(runs, new, save)
     pid_study(15, FIG15, lambda c: f"J_r={c.plant.J_r:g} kg·m²", "J_r perturbation (± 20 %, chosen)")
     pid_study(16, FIG16, lambda c: f"c={c.plant.c:g} N·m·s/rad", "c perturbation (± 20 %, chosen)")
     return paths

@@ -11,7 +11,7 @@ from drillstring_pid import registry
 from drillstring_pid.registry import REGISTRY
 from drillstring_sim.core.errors import ParameterError
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def console_scripts() -> dict[str, str]:

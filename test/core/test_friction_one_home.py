@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillstring_pid import controllers as C
 from drillstring_pid import registry
 from drillstring_sim.core import friction
 from drillstring_sim.studies.cases import load_case, parse_set
@@ -34,7 +33,7 @@ from drillstring_sim.core.batch import METRICS, BatchPlant
 from drillstring_sim.studies.sweep import run_batch
 from test_sweep import single  # the sweep's metrics of one simulate() run
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TOL = 1e-12  # relative to the scale of the compared quantity (at least 1)
 DURATION = 40.0  # s: fig12 breaks away at 30.3 s; fig2 runs five stick-slip cycles
 #: (case, controller, the case's own value of a grid axis: a 1-point grid that changes nothing)

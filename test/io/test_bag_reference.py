@@ -12,7 +12,7 @@ from drillstring_sim.io import bag
 from drillstring_sim.studies.cases import load_case
 from drillstring_sim.studies.offline import simulate_case
 
-BAGS = Path(__file__).resolve().parents[1] / "bags"
+BAGS = Path(__file__).resolve().parents[2] / "bags"
 REFERENCE = ("fig2", "fig12")
 
 

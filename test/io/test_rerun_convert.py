@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("", "io", "ros")]  # as a script too
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from rosutil import executable  # noqa: E402
 
@@ -166,7 +166,7 @@ def test_rerun_reads_our_mcap_bags_directly(bag, result):
     np.testing.assert_array_equal(v[order], np.column_stack([result.omega_r, result.omega_b]))
 
 
-REFERENCE = Path(__file__).resolve().parents[1] / "bags" / "fig12"
+REFERENCE = Path(__file__).resolve().parents[2] / "bags" / "fig12"
 
 
 def test_convert_reference_bag_matches_bag_and_core(tmp_path):

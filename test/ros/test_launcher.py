@@ -44,6 +44,35 @@ def test_run_fig12_lockstep_summary_matches_offline():
     assert "Traceback" not in proc.stderr
 
 
+
+@pytest.mark.parametrize("controller", ["pid", "softspeed"])
+def test_in_process_run_equals_offline_and_its_bag_is_complete(tmp_path, controller):
+    """--in-process: plant and controller as one process on one executor, same lockstep loop, bag verified."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from drillstring_pid.registry import case_gains, make
+    from drillstring_sim.core.simulation import simulate
+
+    bag = tmp_path / "bag"
+    proc = drillstring("run", "fig12", "--in-process", "--controller", controller, "--duration", "20",
+                       "--record", str(bag))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "bag verified" in proc.stdout and re.search(r"heard 2001 states .* \(0 missing\)", proc.stdout)
+    case = load_case("fig12")
+    ref = simulate(case.plant, 20.0, controller=make(controller, case_gains(case, controller)),
+                   dt=case.settings.period_s, max_step=case.settings.max_step_s)
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == "/drillstring/joint_states"]
+        omega_b = {}
+        for conn, _, raw in reader.messages(connections=conns):
+            m = reader.deserialize(raw, conn.msgtype)
+            omega_b[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = m.velocity[1]
+    assert len(omega_b) == 2001
+    got = [omega_b[k] for k in sorted(omega_b)]
+    assert max(abs(a - b) for a, b in zip(got, ref.omega_b)) < 1e-9
+
+
 @pytest.mark.parametrize("args, needle", [
     (["run", "nosuchcase"], "unknown case 'nosuchcase'"),
     (["run", "fig12", "--duration", "-3"], "--duration -3.0"),

@@ -21,7 +21,7 @@ from drillstring_sim.io.bag import BagReader, BagWriter, Qos
 from rosutil import Processes, executable, ros_env, wait_for
 
 pytestmark = pytest.mark.ros
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
 VEL = "/drillstring/bit/velocity"
 

@@ -23,7 +23,7 @@ from rosutil import Processes, executable, ros_env
 from test_player import T0, VEL, Client
 
 pytestmark = pytest.mark.ros
-FIG12 = Path(__file__).resolve().parents[1] / "bags" / "fig12"
+FIG12 = Path(__file__).resolve().parents[2] / "bags" / "fig12"
 
 
 def messages_by_topic(path: Path) -> dict[str, tuple[str, list[bytes]]]:

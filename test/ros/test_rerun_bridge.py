@@ -1,6 +1,6 @@
 """The live Rerun bridge against a test-local publisher of the topic contract.
 
-Run as a script (``python test/test_rerun_bridge.py --publish ...``) this file
+Run as a script (``python test/ros/test_rerun_bridge.py --publish ...``) this file
 is that publisher: it simulates a case offline on the core and publishes its
 rows on the contract's topics (joint_states first in each step, like the
 plant), so the bridge can be checked sample for sample against the
@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("", "io", "ros")]  # as a script too
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from drillstring_sim import interfaces  # noqa: E402
 from rosutil import Processes, executable, ros_env, wait_for  # noqa: E402

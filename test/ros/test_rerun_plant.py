@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("", "io", "ros")]  # as a script too
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from rosutil import Processes, executable, ros_env, wait_for  # noqa: E402
 

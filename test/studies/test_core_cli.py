@@ -12,7 +12,7 @@ import pytest
 from drillstring_sim.studies.cases import load_case
 from drillstring_sim.studies.offline import simulate_case
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 HEADER = "t,theta_r,omega_r,theta_b,omega_b,alpha_b,T_m,T_eb,T_fb,stuck"
 
 

@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-from drillstring_pid import controllers as C
 from drillstring_pid import registry
 from drillstring_sim.cli import main as cli
 from drillstring_sim.studies.cases import load_case, parse_set
