@@ -149,14 +149,16 @@ def _slip_rk4_torque(p: PlantParameters, direction: float):
     return rk4
 
 
-def _locate(rk4, x, h, u, g, g_start, g_end):
+def locate_event(step, x, h, g, g_start, g_end):
     """Event in (0, h]: returns (tau, state) with the state on the post-event side.
 
-    ``rk4(x, h, u)`` is the phase's RK4 step.
+    ``step(x, tau)`` advances the state ``x`` by ``tau`` within the phase; ``g`` is the event function,
+    ``g_start`` > 0 its value at ``x`` and ``g_end`` < 0 after the full ``h``.  Illinois regula falsi
+    to a time tolerance of 1e-12 s.
     """
     lo, hi = 0.0, h
     g_lo, g_hi = g_start, g_end
-    x_hi = rk4(x, h, u)
+    x_hi = step(x, h)
     side = 0
     while hi - lo > _TIME_TOL:
         if g_lo == g_hi:
@@ -164,7 +166,7 @@ def _locate(rk4, x, h, u, g, g_start, g_end):
         tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
         if not lo < tau < hi:
             tau = 0.5 * (lo + hi)
-        x_tau = rk4(x, tau, u)
+        x_tau = step(x, tau)
         g_tau = g(x_tau)
         if g_tau < 0.0:
             hi, g_hi, x_hi = tau, g_tau, x_tau
@@ -263,7 +265,8 @@ class Stepper:
                 raise FloatingPointError(
                     f"more than {_MAX_EVENTS_PER_STEP} phase changes in one step at t={t_end - remaining:.6f} s"
                 )
-            tau, x = _locate(rk4, x, h, u, g, g(x) if g_now is None else g_now, g_new)
+            tau, x = locate_event(lambda x0, tau: rk4(x0, tau, u), x, h, g, g(x) if g_now is None else g_now,
+                                  g_new)
             remaining -= tau
             t_ev = t_end - remaining
             tr, wr, tb, _ = x

@@ -57,7 +57,7 @@ import numpy as np
 
 from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.friction import at_rest, breakaway_direction, friction_law, slip_friction, sticks
-from drillstring_sim.core.integrator import REVERSAL, SLIP, STICK
+from drillstring_sim.core.integrator import REVERSAL, SLIP, STICK, locate_event
 from drillstring_sim.core.model import DRIVE_MODES, PlantOutputs
 from drillstring_sim.core.string_model import StringModel
 
@@ -65,7 +65,6 @@ METHODS = ("exponential", "rk4")
 #: the per-instant outputs, in this order (SI units): top (turntable) and bit quantities
 OUTPUTS = ("theta_r", "omega_r", "theta_b", "omega_b", "alpha_b", "T_m", "T_top", "T_eb", "T_fb")
 
-_TIME_TOL = 1e-12  # event-time bracket width at which the Illinois search stops [s]
 _MAX_EVENTS_PER_STEP = 64
 _MAX_CONDITION = 1e9  # largest accepted condition number of a phase's eigenvector matrix
 
@@ -413,35 +412,6 @@ class _ExponentialEngine(_Engine):
         return (phase.W @ y[phase.free], theta_b), new_stuck, new_direction, kind
 
 
-def _locate(step, x, h, g, g_start, g_end):
-    """Event in (0, h] (Illinois on ``step(x, τ)``): ``(τ, state)`` on the post-event side."""
-    lo, hi = 0.0, h
-    g_lo, g_hi = g_start, g_end
-    x_hi = step(x, h)
-    side = 0
-    while hi - lo > _TIME_TOL:
-        if g_lo == g_hi:
-            break
-        tau = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        if not lo < tau < hi:
-            tau = 0.5 * (lo + hi)
-        x_tau = step(x, tau)
-        g_tau = g(x_tau)
-        if g_tau < 0.0:
-            hi, g_hi, x_hi = tau, g_tau, x_tau
-            if side == -1:
-                g_lo *= 0.5
-            side = -1
-        else:
-            lo, g_lo = tau, g_tau
-            if side == 1:
-                g_hi *= 0.5
-            side = 1
-        if g_tau == 0.0:
-            break
-    return hi, x_hi
-
-
 class StringStepper:
     """Advance a string, one control period at a time, under a held input (like ``integrator.Stepper``).
 
@@ -567,7 +537,7 @@ class StringStepper:
                 raise FloatingPointError(
                     f"more than {_MAX_EVENTS_PER_STEP} phase changes in one step at t={t_end - remaining:.6f} s")
             g_start = g(x, stuck, direction, u) if g_now is None else g_now
-            tau, x = _locate(lambda x0, tau, s=stuck, d=direction: scheme(x0, s, d, u, tau), x, h,
+            tau, x = locate_event(lambda x0, tau, s=stuck, d=direction: scheme(x0, s, d, u, tau), x, h,
                              lambda xt, s=stuck, d=direction: g(xt, s, d, u), g_start, g_new)
             remaining -= tau
             x, stuck, direction, kind = engine.switch(x, stuck, direction, u)
