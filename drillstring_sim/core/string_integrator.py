@@ -129,6 +129,16 @@ class _Engine:
         self.N = model.n_elements
         self.J_bit = float(model.J[-1])
 
+    def step_g(self, x, stuck, direction, u, h, arbitrary):
+        """One step of length ``h`` and the phase's event function after it (``arbitrary``: a one-off length)."""
+        x_new = self.step(x, stuck, direction, u, h)
+        return x_new, self.g(x_new, stuck, direction, u)
+
+    def locate(self, x, stuck, direction, u, h, h_nom, g_start, g_end):
+        """The event in a step of length ``h`` from ``x`` (``h_nom``: the phase's sub-step): ``(tau, state)``."""
+        return locate_event(lambda x0, tau: self.step(x0, stuck, direction, u, tau), x, h,
+                            lambda xt: self.g(xt, stuck, direction, u), g_start, g_end)
+
 
 class _RK4Engine(_Engine):
     """Classical RK4 on ``x = (θ, ω)``: the core's ``_rk4`` (stage speeds as angle derivatives) on the chain."""
@@ -236,7 +246,8 @@ class _Phase:
         self.w = None if b_f is None else self.W @ b_f
         self.R = functionals[:, free] @ self.V  # output rows over the kept modes
         self.u_coefficients = u_coefficients
-        self.cache: dict[float, tuple] = {}
+        self.cache: dict[float, tuple] = {}  # exact step coefficients by step length
+        self.dense: dict[float, object] = {}  # interpolants by sub-step length (_Dense or None)
 
 
 class _ExponentialEngine(_Engine):
@@ -269,6 +280,7 @@ class _ExponentialEngine(_Engine):
         L /= np.concatenate((self.sk, self.sJ))[None, :]  # coefficients on the scaled y
         self.L = L
         self.phases = {}
+        self._transitions = {}
         for stuck in (False, True):
             free = [i for i in range(n) if not ((velocity_drive and i == top) or (stuck and i == bit))]
             if velocity_drive:  # y_top = √J_0·u enters through its column
@@ -343,44 +355,43 @@ class _ExponentialEngine(_Engine):
         return (float(u) if self.velocity_drive else float(v[0])), float(v[1])
 
     # -- steps ------------------------------------------------------------------
-    def _coefficients(self, stuck, h):
+    def _exact(self, stuck, h):
+        """The step coefficients of length ``h`` from the φ-functions of ``λh`` (not cached)."""
         phase = self.phases[stuck]
-        cached = phase.cache.get(h)
-        if cached is not None:
-            return cached
         z = phase.lam * h
         e, p1, p2, p3, p4 = _phi(z, 4)
         if stuck:
-            cached = (e, h * p1 * phase.beta)
-        else:
-            eh, p1h = _phi(0.5 * z, 1)
-            P1h = 0.5 * h * p1h
-            r = phase.R[1]  # ω_N over the modes
-            beta, w = phase.beta, phase.w
-            rows = np.array([r, r * eh, r * e, r * h * p1])  # ω_N(q), stage sums, ∫ω_N of the free motion
-            # q_new = e·q + M @ (u, F_0, F_a + F_b, F_c)  (Cox-Matthews ETDRK4)
-            M = np.column_stack((h * p1 * beta, h * (p1 - 3.0 * p2 + 4.0 * p3) * w,
-                                 2.0 * h * (p2 - 2.0 * p3) * w, h * (4.0 * p3 - p2) * w))
-            dot = lambda a: float((r @ a).real)  # noqa: E731
-            stage = (dot(P1h * beta), dot(P1h * w), dot(eh * P1h * beta), dot(eh * P1h * w))
-            h2 = h * h
-            angle = (dot(h2 * p2 * beta), dot(h2 * (p2 - 3.0 * p3 + 4.0 * p4) * w),
-                     dot(h2 * (2.0 * p3 - 4.0 * p4) * w), dot(h2 * (4.0 * p4 - p3) * w))
-            cached = (e, rows, M, stage, angle)
-        if len(phase.cache) > 64:
-            phase.cache.clear()
-        phase.cache[h] = cached
+            return e, h * p1 * phase.beta
+        eh, p1h = _phi(0.5 * z, 1)
+        P1h = 0.5 * h * p1h
+        r = phase.R[1]  # ω_N over the modes
+        beta, w = phase.beta, phase.w
+        rows = np.array([r, r * eh, r * e, r * h * p1])  # ω_N(q), stage sums, ∫ω_N of the free motion
+        # q_new = e·q + M @ (u, F_0, F_a + F_b, F_c)  (Cox-Matthews ETDRK4)
+        M = np.column_stack((h * p1 * beta, h * (p1 - 3.0 * p2 + 4.0 * p3) * w,
+                             2.0 * h * (p2 - 2.0 * p3) * w, h * (4.0 * p3 - p2) * w))
+        dot = lambda a: float((r @ a).real)  # noqa: E731
+        stage = (dot(P1h * beta), dot(P1h * w), dot(eh * P1h * beta), dot(eh * P1h * w))
+        h2 = h * h
+        angle = (dot(h2 * p2 * beta), dot(h2 * (p2 - 3.0 * p3 + 4.0 * p4) * w),
+                 dot(h2 * (2.0 * p3 - 4.0 * p4) * w), dot(h2 * (4.0 * p4 - p3) * w))
+        return e, rows, M, stage, angle
+
+    def _coefficients(self, stuck, h):
+        """:meth:`_exact`, cached by the step length (the sub-steps and the recurring ends of periods)."""
+        cache = self.phases[stuck].cache
+        cached = cache.get(h)
+        if cached is None:
+            cached = self._exact(stuck, h)
+            if len(cache) > 64:
+                cache.clear()
+            cache[h] = cached
         return cached
 
-    def step(self, x, stuck, direction, u, h):
-        q, theta_b = x
-        if stuck:
-            e, bu = self._coefficients(True, h)
-            return e * q + u * bu, theta_b
-        e, rows, M, (ub, uw, ub2, uw2), (iu, i0, iS, ic) = self._coefficients(False, h)
+    def _frictions(self, direction, u, w0, sEh, sE, ub, uw, ub2, uw2):
+        """The ETDRK4 stage frictions ``(F_0, F_a + F_b, F_c)`` from the bit speed ``w0`` and the stage sums."""
         s_c, s_d, rate = self._slip[direction]
         exp = math.exp
-        w0, sEh, sE, sI = (rows @ q).real
         # friction.slip_friction s_c + s_d·exp(r·ω_b) with the law's constants, its exponent clipped to
         # the slip side (r·ω_b <= 0): a stage that overshoots ω_b = 0 sees T_sb, not a growing exponential
         F0 = s_c + s_d * exp(min(rate * w0, 0.0))
@@ -388,7 +399,16 @@ class _ExponentialEngine(_Engine):
         Fa = s_c + s_d * exp(min(rate * (base + F0 * uw), 0.0))
         Fb = s_c + s_d * exp(min(rate * (base + Fa * uw), 0.0))
         Fc = s_c + s_d * exp(min(rate * (sE + u * (ub2 + ub) + F0 * (uw2 - uw) + 2.0 * Fb * uw), 0.0))
-        S = Fa + Fb
+        return F0, Fa + Fb, Fc
+
+    def step(self, x, stuck, direction, u, h):
+        q, theta_b = x
+        if stuck:
+            e, bu = self._coefficients(True, h)
+            return e * q + u * bu, theta_b
+        e, rows, M, (ub, uw, ub2, uw2), (iu, i0, iS, ic) = self._coefficients(False, h)
+        w0, sEh, sE, sI = (rows @ q).real.tolist()
+        F0, S, Fc = self._frictions(direction, u, w0, sEh, sE, ub, uw, ub2, uw2)
         return e * q + M @ np.array((u, F0, S, Fc)), theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic
 
     def g(self, x, stuck, direction, u):
@@ -397,19 +417,204 @@ class _ExponentialEngine(_Engine):
             return self.law.T_sb - abs(float((phase.R[4] @ x[0]).real) + u * phase.u_coefficients[4])
         return direction * float((phase.R[1] @ x[0]).real)
 
+    # -- steps of any length within a sub-step: the Chebyshev interpolants ----------------
+    def _dense(self, stuck, h):
+        """The :class:`_Dense` interpolants of the phase on ``[0, h]`` (cached; None: use :meth:`_exact`)."""
+        tables = self.phases[stuck].dense
+        if h not in tables:
+            if len(tables) > 8:
+                tables.clear()
+            tables[h] = self._build_dense(stuck, h)
+        return tables[h]
+
+    def _dense_values(self, stuck, h):
+        """What :class:`_Dense` interpolates, exactly at ``h``: (vectors, rows, scalars)."""
+        phase = self.phases[stuck]
+        if stuck:
+            e, bu = self._exact(True, h)
+            R4 = phase.R[4]  # T_eb over the modes
+            return np.array((e, bu)), (R4 * e)[None, :], np.array([float((R4 @ bu).real)])
+        e, rows, M, stage, angle = self._exact(False, h)
+        return (np.vstack((e[None, :], M.T)), rows[1:],
+                np.concatenate((stage, angle, (phase.R[1] @ M).real)))
+
+    def _build_dense(self, stuck, h):
+        order = _chebyshev_order(float(np.max(np.abs(self.phases[stuck].lam))) * h)
+        if order is None:
+            return None
+        nodes = 0.5 * h * (1.0 + np.cos(np.pi * (np.arange(order) + 0.5) / order))
+        dense = _Dense(h, *(np.array(v) for v in zip(*(self._dense_values(stuck, tau) for tau in nodes))))
+        # off the nodes, and the end: the vectors and rows against the exact ones (the scalars are sums
+        # over the modes of functions of the same kind; a relative check would see their cancellation)
+        for share in (0.123, 0.618, 1.0):
+            b = dense.basis(share * h)
+            for got, want in list(zip(dense.at(b), self._dense_values(stuck, share * h)))[:2]:
+                scale = np.max(np.abs(want), axis=-1, keepdims=True)
+                if not np.all(np.abs(got - want) <= _DENSE_TOLERANCE * scale):
+                    return None
+        return dense
+
+    def _dense_step(self, dense, C, x, stuck, direction, u, tau, w0):
+        """The step of length ``tau`` from ``x`` by the interpolated coefficients (``C``: ``dense.prepare(q)``)."""
+        q, theta_b = x
+        b = dense.basis(tau)
+        vec = dense.vectors(b)
+        if stuck:
+            return vec[0] * q + u * vec[1], theta_b
+        sEh, sE, sI, ub, uw, ub2, uw2, iu, i0, iS, ic = (b @ C).tolist()[:11]
+        F0, S, Fc = self._frictions(direction, u, w0, sEh, sE, ub, uw, ub2, uw2)
+        return vec[0] * q + np.array((u, F0, S, Fc)) @ vec[1:], theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic
+
+    def _dense_for(self, stuck, h, h_nom):
+        dense = self._dense(stuck, h_nom)
+        return dense if dense is not None and h <= h_nom * (1.0 + 1e-9) else None
+
+    def step_g(self, x, stuck, direction, u, h, arbitrary):
+        """A one-off length (``arbitrary``: the sub-step it ends, else None) by the interpolants, if uncached."""
+        if arbitrary is not None and h not in self.phases[stuck].cache:
+            dense = self._dense_for(stuck, h, arbitrary)
+            if dense is not None:
+                q = x[0]
+                w0 = None if stuck else float((self.phases[False].R[1] @ q).real)
+                x_new = self._dense_step(dense, dense.prepare(q), x, stuck, direction, u, h, w0)
+                return x_new, self.g(x_new, stuck, direction, u)
+        x_new = self.step(x, stuck, direction, u, h)
+        return x_new, self.g(x_new, stuck, direction, u)
+
+    def locate(self, x, stuck, direction, u, h, h_nom, g_start, g_end):
+        """The event search on the reduced map: the event function alone, from the interpolants, in ``τ``.
+
+        Per trial ``τ`` only the scalars the event function needs are
+        evaluated (the stage sums and the bit speed, or ``T_eb``), a product
+        of a Chebyshev basis with a few columns prepared once per search;
+        the state at the located time is then one step of the full state.
+        """
+        dense = self._dense_for(stuck, h, h_nom)
+        if dense is None:
+            return super().locate(x, stuck, direction, u, h, h_nom, g_start, g_end)
+        q = x[0]
+        C = dense.prepare(q)
+        basis = dense.basis
+        w0 = None
+        if stuck:
+            T_sb, held = self.law.T_sb, u * self.phases[True].u_coefficients[4]
+
+            def value(C, tau):
+                T_free, T_input = (basis(tau) @ C).tolist()
+                return T_sb - abs(T_free + u * T_input + held)
+        else:
+            w0 = float((self.phases[False].R[1] @ q).real)
+            frictions = self._frictions
+
+            def value(C, tau):
+                sEh, sE, _, ub, uw, ub2, uw2, _, _, _, _, m0, m1, m2, m3 = (basis(tau) @ C).tolist()
+                F0, S, Fc = frictions(direction, u, w0, sEh, sE, ub, uw, ub2, uw2)
+                return direction * (sE + u * m0 + F0 * m1 + S * m2 + Fc * m3)
+        tau, _ = locate_event(value, C, h, _identity, g_start, g_end)
+        return tau, self._dense_step(dense, C, x, stuck, direction, u, tau, w0)
+
+    # -- phase changes ----------------------------------------------------------
+    def _transition(self, stuck, new_stuck):
+        """``(G, a, a_u)``: the new phase's modes from the old one's, the bit at rest (``q_new = G·q`` in
+        interleaved real form), and ``T_eb`` at rest, ``Re(a·q) + a_u·u``."""
+        key = (stuck, new_stuck)
+        cached = self._transitions.get(key)
+        if cached is None:
+            old, new = self.phases[stuck], self.phases[new_stuck]
+            pos_old = {int(i): k for k, i in enumerate(old.free)}
+            pos_new = {int(i): k for k, i in enumerate(new.free)}
+            common = [i for i in pos_old if i in pos_new and i != self.bit]
+            V = old.V[[pos_old[i] for i in common]]  # y_common = Re(V·q)
+            W = new.W[:, [pos_new[i] for i in common]]
+            G_re, G_im = W @ V.real, -(W @ V.imag)  # q_new = G_re·Re q + G_im·Im q
+            G = np.empty((2 * G_re.shape[0], 2 * G_re.shape[1]))
+            G[0::2, 0::2], G[0::2, 1::2] = G_re.real, G_im.real
+            G[1::2, 0::2], G[1::2, 1::2] = G_re.imag, G_im.imag
+            L4 = self.L[4].copy()
+            L4[self.bit] = 0.0
+            a = L4[old.free] @ old.V
+            a_u = L4[self.top] * self.sJ[0] if self.velocity_drive else 0.0
+            self._transitions[key] = cached = (G, a, a_u)
+        return cached
+
     def switch(self, x, stuck, direction, u):
         q, theta_b = x
-        y = self._y_full((self.phases[stuck].V @ q).real[None, :], stuck, u)[0]
-        y[self.bit] = 0.0  # at rest (stuck: already)
-        T_eb = float(self.L[4] @ y)
+        _, a, a_u = self._transition(stuck, stuck)
+        T_eb = float((a @ q).real) + a_u * u
         if stuck:
             new_stuck, new_direction, kind = False, breakaway_direction(T_eb), SLIP
         elif sticks(T_eb, self.law):
             new_stuck, new_direction, kind = True, direction, STICK
         else:
             new_stuck, new_direction, kind = False, -direction, REVERSAL
-        phase = self.phases[new_stuck]
-        return (phase.W @ y[phase.free], theta_b), new_stuck, new_direction, kind
+        G = self._transition(stuck, new_stuck)[0]
+        q_new = (G @ np.ascontiguousarray(q).view(float)).view(complex)
+        return (q_new, theta_b), new_stuck, new_direction, kind
+
+
+def _identity(v):
+    return v
+
+
+_DENSE_TOLERANCE = 1e-12  # largest accepted error of the interpolants, relative to each vector's scale
+_MAX_CHEBYSHEV = 40
+
+
+def _chebyshev_order(rho: float):
+    """Chebyshev terms that resolve ``e^{λτ}`` on ``τ ∈ [0, h]`` for ``|λ|·h <= rho`` (None: too many).
+
+    In ``x = 2τ/h − 1`` the function is ``e^{λh/2}·e^{λh·x/2}``, whose
+    Chebyshev coefficients are ``2·I_m(λh/2)``, below ``2·(ρ/4)^m/m!``; the
+    φ-functions are entire of the same type.  Two terms of margin over 1e-17.
+    """
+    if rho <= 0.0:
+        return 6
+    for m in range(4, _MAX_CHEBYSHEV - 1):
+        if math.log(2.0) + m * math.log(rho / 4.0) - math.lgamma(m + 1) < math.log(1e-17):
+            return m + 2
+    return None
+
+
+class _Dense:
+    """Chebyshev interpolants in ``τ ∈ [0, h]`` of a phase's step coefficients, fitted at ``K`` nodes.
+
+    ``vectors``: the modal coefficient vectors (``e^{λτ}`` and the input
+    columns); ``rows``: the functionals whose products with the state are
+    the scalars of a step (slip: the stage sums and ``∫ω_N``; stuck:
+    ``T_eb`` of the free motion); ``scalars``: the state-independent ones
+    (slip: the stage, angle and bit-speed coefficients of the inputs;
+    stuck: ``T_eb`` per unit input).
+    """
+
+    def __init__(self, h, vectors, rows, scalars):
+        K, self.p, self.n = vectors.shape
+        m = np.arange(K)
+        fit = (2.0 / K) * np.cos(np.outer(m, np.pi * (m + 0.5) / K))  # values at the nodes → coefficients
+        fit[0] *= 0.5
+        self.h, self.m = h, m.astype(float)
+        self.vec = np.ascontiguousarray(np.tensordot(fit, vectors, 1).reshape(K, -1)).view(float)
+        self.nr = rows.shape[1]
+        self.rows = np.tensordot(fit, rows, 1).reshape(K * self.nr, self.n)
+        self.scalars = np.tensordot(fit, scalars, 1)
+
+    def basis(self, tau):
+        """``T_m(2τ/h − 1)``, m = 0 … K − 1 (just past ``h``, where a period's last sub-step may end, by cosh)."""
+        x = 2.0 * tau / self.h - 1.0
+        if x <= 1.0:
+            return np.cos(self.m * math.acos(max(x, -1.0)))
+        return np.cosh(self.m * math.acosh(x))
+
+    def vectors(self, b):
+        return (b @ self.vec).view(complex).reshape(self.p, self.n)
+
+    def prepare(self, q):
+        """The scalars' interpolants for the state ``q``: ``(K, rows + scalars)``, real."""
+        K = len(self.m)
+        return np.concatenate(((self.rows @ q).real.reshape(K, self.nr), self.scalars), axis=1)
+
+    def at(self, b):
+        """(vectors, rows, scalars) at the basis ``b`` (the construction's check)."""
+        return self.vectors(b), np.tensordot(b, self.rows.reshape(len(self.m), self.nr, self.n), 1), b @ self.scalars
 
 
 class StringStepper:
@@ -519,7 +724,7 @@ class StringStepper:
         engine = self._engine
         if self.velocity_drive:
             x = engine.set_top_speed(x, u)
-        scheme, g = engine.step, engine.g
+        step_g, g = engine.step_g, engine.g
         events = []
         t_end = t + dt
         remaining = dt
@@ -527,8 +732,8 @@ class StringStepper:
         while remaining > 1e-15:
             h_nom = h_stuck if stuck else h_slip
             h = h_nom if remaining > h_nom * (1 + 1e-9) else remaining
-            x_new = scheme(x, stuck, direction, u, h)
-            g_new = g(x_new, stuck, direction, u)
+            # after an event the period ends on a one-off length: not worth exact φ-functions of its own
+            x_new, g_new = step_g(x, stuck, direction, u, h, h_nom if events and h != h_nom else None)
             if g_new >= 0.0:
                 x, g_now = x_new, g_new
                 remaining -= h
@@ -537,8 +742,7 @@ class StringStepper:
                 raise FloatingPointError(
                     f"more than {_MAX_EVENTS_PER_STEP} phase changes in one step at t={t_end - remaining:.6f} s")
             g_start = g(x, stuck, direction, u) if g_now is None else g_now
-            tau, x = locate_event(lambda x0, tau, s=stuck, d=direction: scheme(x0, s, d, u, tau), x, h,
-                             lambda xt, s=stuck, d=direction: g(xt, s, d, u), g_start, g_new)
+            tau, x = engine.locate(x, stuck, direction, u, h, h_nom, g_start, g_new)
             remaining -= tau
             x, stuck, direction, kind = engine.switch(x, stuck, direction, u)
             events.append((t_end - remaining, kind))
