@@ -281,6 +281,7 @@ class _ExponentialEngine(_Engine):
         self.L = L
         self.phases = {}
         self._transitions = {}
+        self._inputs = np.zeros(4, dtype=complex)  # (u, F_0, F_a + F_b, F_c) of a slip step (complex: M @ it)
         for stuck in (False, True):
             free = [i for i in range(n) if not ((velocity_drive and i == top) or (stuck and i == bit))]
             if velocity_drive:  # y_top = √J_0·u enters through its column
@@ -375,7 +376,7 @@ class _ExponentialEngine(_Engine):
         h2 = h * h
         angle = (dot(h2 * p2 * beta), dot(h2 * (p2 - 3.0 * p3 + 4.0 * p4) * w),
                  dot(h2 * (2.0 * p3 - 4.0 * p4) * w), dot(h2 * (4.0 * p4 - p3) * w))
-        return e, rows, M, stage, angle
+        return e, rows, M, stage, angle, tuple((r @ M).real.tolist())  # the last: ω_N per unit input
 
     def _coefficients(self, stuck, h):
         """:meth:`_exact`, cached by the step length (the sub-steps and the recurring ends of periods)."""
@@ -406,7 +407,7 @@ class _ExponentialEngine(_Engine):
         if stuck:
             e, bu = self._coefficients(True, h)
             return e * q + u * bu, theta_b
-        e, rows, M, (ub, uw, ub2, uw2), (iu, i0, iS, ic) = self._coefficients(False, h)
+        e, rows, M, (ub, uw, ub2, uw2), (iu, i0, iS, ic), _ = self._coefficients(False, h)
         w0, sEh, sE, sI = (rows @ q).real.tolist()
         F0, S, Fc = self._frictions(direction, u, w0, sEh, sE, ub, uw, ub2, uw2)
         return e * q + M @ np.array((u, F0, S, Fc)), theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic
@@ -434,9 +435,8 @@ class _ExponentialEngine(_Engine):
             e, bu = self._exact(True, h)
             R4 = phase.R[4]  # T_eb over the modes
             return np.array((e, bu)), (R4 * e)[None, :], np.array([float((R4 @ bu).real)])
-        e, rows, M, stage, angle = self._exact(False, h)
-        return (np.vstack((e[None, :], M.T)), rows[1:],
-                np.concatenate((stage, angle, (phase.R[1] @ M).real)))
+        e, rows, M, stage, angle, bit_speed = self._exact(False, h)
+        return np.vstack((e[None, :], M.T)), rows[1:], np.array(stage + angle + bit_speed)
 
     def _build_dense(self, stuck, h):
         order = _chebyshev_order(float(np.max(np.abs(self.phases[stuck].lam))) * h)
@@ -478,8 +478,30 @@ class _ExponentialEngine(_Engine):
                 w0 = None if stuck else float((self.phases[False].R[1] @ q).real)
                 x_new = self._dense_step(dense, dense.prepare(q), x, stuck, direction, u, h, w0)
                 return x_new, self.g(x_new, stuck, direction, u)
-        x_new = self.step(x, stuck, direction, u, h)
-        return x_new, self.g(x_new, stuck, direction, u)
+        q, theta_b = x
+        if stuck:
+            e, bu = self._coefficients(True, h)
+            q = e * q + u * bu
+            return (q, theta_b), self.g((q, theta_b), True, direction, u)
+        # the slip step of :meth:`step` written out, and its bit speed from the step's scalars
+        e, rows, M, (ub, uw, ub2, uw2), (iu, i0, iS, ic), (m0, m1, m2, m3) = self._coefficients(False, h)
+        w0, sEh, sE, sI = (rows @ q).real.tolist()
+        s_c, s_d, rate = self._slip[direction]
+        exp = math.exp
+        z = rate * w0
+        F0 = s_c + s_d * exp(z if z < 0.0 else 0.0)
+        base = sEh + u * ub
+        z = rate * (base + F0 * uw)
+        Fa = s_c + s_d * exp(z if z < 0.0 else 0.0)
+        z = rate * (base + Fa * uw)
+        Fb = s_c + s_d * exp(z if z < 0.0 else 0.0)
+        z = rate * (sE + u * (ub2 + ub) + F0 * (uw2 - uw) + 2.0 * Fb * uw)
+        Fc = s_c + s_d * exp(z if z < 0.0 else 0.0)
+        S = Fa + Fb
+        F = self._inputs
+        F[0], F[1], F[2], F[3] = u, F0, S, Fc
+        return ((e * q + M @ F, theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic),
+                direction * (sE + u * m0 + F0 * m1 + S * m2 + Fc * m3))
 
     def locate(self, x, stuck, direction, u, h, h_nom, g_start, g_end):
         """The event search on the reduced map: the event function alone, from the interpolants, in ``τ``.
