@@ -8,7 +8,14 @@
     string at its stable step (written here; friction events located by
     bisection), over the same 300 s.  Printed for the default bit (no
     lumped bit inertia, where the light bit node chatters) and with a
-    20 kg·m² bit.
+    20 kg·m² bit, with the run's stick-slip figures (bit stuck share after
+    15 s, the surface torque's dominant period below 1 Hz): the default bit node
+    chatters and its trajectory is sensitive to round-off, so these, not
+    the time series, are what two versions of the integrator can share.
+    Then the event search itself: the first 40 s of the default string with
+    the reduced-map search (Chebyshev interpolants in τ, the default)
+    against the search on exact steps (interpolants off): the same events,
+    their times to well below a microsecond.
 (b) The 2-DOF core: ``simulate`` of fig12 for 1500 s against a
     hand-inlined plain-Python explicit Euler of the same case (dt = 5e-4 s,
     PID at 100 Hz): the project's claim is the core >= 4x faster.
@@ -36,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from drillstring_pid.pid import PID  # noqa: E402
+from drillstring_sim.core import string_integrator  # noqa: E402
 from drillstring_sim.core.simulation import simulate  # noqa: E402
 from drillstring_sim.core.string_integrator import simulate_string  # noqa: E402
 from drillstring_sim.core.string_model import StringParameters, discretize, string_matrices  # noqa: E402
@@ -149,6 +157,34 @@ def euler_fig12(case, duration_s: float, h: float = 5e-4):
     return wr, wb
 
 
+def stick_slip(r, settle_s: float = 15.0):
+    """(share of the time the bit is stuck after ``settle_s``, stick-slip period [s]).
+
+    The period is the surface torque's dominant one between 0.05 and 1 Hz
+    (the first modes; with the 20 kg·m² bit a 7 Hz ringing is stronger).
+    """
+    late = r.t >= settle_s
+    torque = r.T_top[late] - r.T_top[late].mean()
+    spectrum = np.abs(np.fft.rfft(torque * np.hanning(len(torque))))
+    freqs = np.fft.rfftfreq(len(torque), r.t[1] - r.t[0])
+    band = (freqs > 0.05) & (freqs < 1.0)
+    return float(r.stuck[late].mean()), float(1.0 / freqs[band][np.argmax(spectrum[band])])
+
+
+def event_search_check(model, duration_s: float = 40.0):
+    """The default string with the reduced-map event search and with exact steps: (events, kinds equal, max |Δt|)."""
+    fast = simulate_string(model, duration_s, drive_mode="velocity", command=5.0, state_every=0)
+    saved = string_integrator._MAX_CHEBYSHEV
+    string_integrator._MAX_CHEBYSHEV = 0  # no interpolants: every trial time an exact step
+    try:
+        exact = simulate_string(model, duration_s, drive_mode="velocity", command=5.0, state_every=0)
+    finally:
+        string_integrator._MAX_CHEBYSHEV = saved
+    same = [k for _, k in fast.events] == [k for _, k in exact.events]
+    gap = max((abs(a - b) for (a, _), (b, _) in zip(fast.events, exact.events)), default=0.0)
+    return len(fast.events), len(exact.events), same, gap
+
+
 def timed(fn, *args, **kwargs):
     start = time.process_time()
     out = fn(*args, **kwargs)
@@ -168,11 +204,18 @@ def main() -> int:
         ref, cpu_ref = timed(rk4_reference, model, duration, 5.0)
         w_ref, steps, ref_events, h_ref = ref
         factor = duration / cpu
-        print(f"  {label}: simulate_string {cpu:.2f} s = {factor:.1f}x real time ({len(r.events)} events); "
+        stuck, period = stick_slip(r)
+        print(f"  {label}: simulate_string {cpu:.2f} s = {factor:.1f}x real time ({len(r.events)} events, "
+              f"bit stuck {stuck:.1%} after 15 s, stick-slip period {period:.2f} s); "
               f"explicit RK4 at h = {h_ref * 1e3:.2f} ms {cpu_ref:.2f} s ({steps} steps, {ref_events} events); "
               f"ratio RK4/simulate_string {cpu_ref / cpu:.2f}")
         if factor < 50.0:
             missed.append(f"{label}: {factor:.1f}x real time < 50x")
+    fast, exact, same, gap = event_search_check(discretize(StringParameters(n_elements=200)))
+    print(f"  event search, default bit, 40 s: reduced map {fast} events, exact steps {exact}, "
+          f"{'the same kinds' if same else 'DIFFERENT kinds'}, largest time difference {gap:.1e} s")
+    if fast != exact or not same or gap > 1e-6:
+        missed.append("the reduced-map event search departs from the exact one")
     case = load_case("fig12")
     s = case.settings
     (_, cpu_core) = timed(simulate, case.plant, 1500.0, drive_mode=s.drive_mode, controller=PID(case.pid),
