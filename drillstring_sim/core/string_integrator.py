@@ -32,6 +32,19 @@ Two schemes (``method``):
     bit angle is integrated with the same quadrature (φ-functions one order
     higher).  No stability limit: ``max_step`` only sets how finely the
     friction is sampled.
+
+    Steps of other lengths within a sub-step (the trial times of an event
+    search, the step to the event, the one-off rest of a period after an
+    event) take their coefficients from Chebyshev interpolants in ``τ`` on
+    ``[0, h]`` of the sub-step ``h`` (:class:`_Dense`: fitted once per
+    phase and ``h`` at nodes where the φ-functions are exact, checked
+    against them off the nodes to 1e-12 of each vector's scale, else not
+    used).  The event search runs on a reduced map: a trial ``τ`` evaluates
+    only the scalars the event function needs (the stage sums and the bit
+    speed, or ``T_eb``), each a product of the Chebyshev basis at ``τ`` with
+    columns prepared once per search; the full state is advanced once, to
+    the located time.  A phase change maps the modes of one phase to the
+    other's by a matrix built once per pair of phases.
 ``"rk4"``
     Classical RK4 of the node equations in absolute angles and speeds,
     the arithmetic of the 2-DOF core's ``_rk4`` on the chain (stable only
@@ -281,7 +294,6 @@ class _ExponentialEngine(_Engine):
         self.L = L
         self.phases = {}
         self._transitions = {}
-        self._inputs = np.zeros(4, dtype=complex)  # (u, F_0, F_a + F_b, F_c) of a slip step (complex: M @ it)
         for stuck in (False, True):
             free = [i for i in range(n) if not ((velocity_drive and i == top) or (stuck and i == bit))]
             if velocity_drive:  # y_top = √J_0·u enters through its column
@@ -498,8 +510,7 @@ class _ExponentialEngine(_Engine):
         z = rate * (sE + u * (ub2 + ub) + F0 * (uw2 - uw) + 2.0 * Fb * uw)
         Fc = s_c + s_d * exp(z if z < 0.0 else 0.0)
         S = Fa + Fb
-        F = self._inputs
-        F[0], F[1], F[2], F[3] = u, F0, S, Fc
+        F = np.array((u, F0, S, Fc), dtype=complex)  # complex: M @ F without a cast
         return ((e * q + M @ F, theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic),
                 direction * (sE + u * m0 + F0 * m1 + S * m2 + Fc * m3))
 
