@@ -111,7 +111,7 @@ def test_set_that_conflicts_with_a_file_value_names_the_set_item(capsys):
 @pytest.mark.parametrize("item, expected", [
     ("K_p=-3", "--set K_p=-3: must be >= 0"),
     ("pid.K_i=x", "--set pid.K_i=x: expected a number"),
-    ("duration_s=-3", "--set duration_s=-3: must be a number > 0 s"),
+    ("duration_s=-3", "--set duration_s=-3: must be > 0 s"),
     ("controller=bogus", "--set controller=bogus: expected one of none, pid"),
 ])
 def test_every_section_names_its_set_item(capsys, item, expected):

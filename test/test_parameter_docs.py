@@ -19,6 +19,8 @@ from drillstring_sim.core.parameters import PlantParameters  # noqa: E402
 from drillstring_sim.core.plant_settings import PlantSettings  # noqa: E402
 from drillstring_sim.core.schema import markdown_table  # noqa: E402
 from drillstring_sim.ros.plant_node import PlantNodeParameters  # noqa: E402
+from drillstring_sim.ros.rerun_bridge import RerunBridgeParameters  # noqa: E402
+from drillstring_sim.studies.cases import RunSettings  # noqa: E402
 
 HEAD = """# Parameters
 
@@ -41,7 +43,10 @@ def page() -> str:
     for c in REGISTRY.values():
         parts += [f"\n## Controller `{c.name}` (`/drillstring/{c.section}`, `{c.executable}`)\n",
                   f"{c.summary[0].upper() + c.summary[1:]}.\n", markdown_table(c.gains)]
-    parts += ["\n## Every controller node (beside its gains)\n", markdown_table(ControllerNodeParameters)]
+    parts += ["\n## Every controller node (beside its gains)\n", markdown_table(ControllerNodeParameters),
+              "\n## Case files' run section (`/drillstring/run`, read by `drillstring` only)\n",
+              markdown_table(RunSettings),
+              "\n## Rerun bridge (`/drillstring/rerun_bridge`)\n", markdown_table(RerunBridgeParameters)]
     return "\n".join(parts) + "\n"
 
 

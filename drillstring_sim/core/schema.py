@@ -104,7 +104,8 @@ def check_value(name: str, value: Any, spec: Spec, *, labels: bool = False) -> A
             raise invalid(name, value, "must be finite" + what)
     broken, _, _ = RULES[spec.rule]
     if broken(value):
-        raise invalid(name, value, f"must be {spec.rule}" + what)
+        unit = f" {spec.unit}" if spec.unit not in ("", "1") and not labels else ""
+        raise invalid(name, value, f"must be {spec.rule}{unit}" + what)
     if spec.high is not None and value > spec.high:
         raise invalid(name, value, f"must be at most {spec.high:g}" + (f" {spec.unit}" if spec.unit else ""))
     return value

@@ -25,14 +25,15 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
-import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from drillstring_sim import interfaces
 from drillstring_sim.core.errors import ConfigError, ParameterError
+from drillstring_sim.core.schema import check, help_lines, param
 
 DESCRIPTION = __doc__.split("\n\n")[0].strip("` ") + "."
 
@@ -90,18 +91,20 @@ class FlushPolicy:
         self._since = self.clock() if rows_left > 0 else None
 
 
-def validate_parameters(rows, flush, depth) -> tuple[int, float, int]:
-    """The node's ROS parameters ``flush_rows``, ``flush_period_s``, ``queue_depth`` checked (any type
-    may arrive); ParameterError names the bad one.  Returns them with the period as a float."""
-    if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
-        raise ParameterError(f"parameter flush_rows={rows!r}: must be an integer >= 1")
-    if isinstance(flush, bool) or not isinstance(flush, (int, float)) or not (
-            math.isfinite(flush) and 0 < flush <= MAX_FLUSH_PERIOD_S):
-        raise ParameterError(f"parameter flush_period_s={flush!r}: must be a number in "
-                             f"(0, {MAX_FLUSH_PERIOD_S:g}] s")
-    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
-        raise ParameterError(f"parameter queue_depth={depth!r}: must be an integer >= 1")
-    return rows, float(flush), depth
+@dataclass(frozen=True)
+class RerunBridgeParameters:
+    """The bridge node's ROS parameters."""
+
+    flush_rows: int = param(FLUSH_ROWS, "send buffered rows once a series holds this many, or", rule=">= 1",
+                            integer=True, live=False)
+    flush_period_s: float = param(FLUSH_PERIOD_FILE_S, f"once the oldest waited this long (wall clock; "
+                                  f"{FLUSH_PERIOD_VIEWER_S:g} s with --serve/--connect/--spawn)", "s", rule="> 0",
+                                  high=MAX_FLUSH_PERIOD_S, live=False)
+    queue_depth: int = param(2000, "subscription history per topic [messages]", rule=">= 1", integer=True,
+                             live=False)
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,10 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                + "\n           ".join(t for t, _ in STAMPLESS_TOPICS.values())
                + "\n           (stampless: paired with the newest joint_states published before them)\n"
                "ROS parameters (after --ros-args, e.g. -p flush_period_s:=0.05):\n"
-               f"  flush_rows      {FLUSH_ROWS}  send buffered rows once a series holds this many, or\n"
-               f"  flush_period_s  {FLUSH_PERIOD_FILE_S:g}    once the oldest waited this long [s, wall clock; "
-               f"{FLUSH_PERIOD_VIEWER_S:g} with\n                        --serve/--connect/--spawn]\n"
-               "  queue_depth     2000  subscription history per topic [messages]\n"
+               + "\n".join(help_lines(RerunBridgeParameters, 15)) + "\n"
                "Entities, timeline, blueprint, remote viewing: docs/rerun.md.")
     p.add_argument("--save", metavar="FILE.rrd", help="write the recording to this .rrd file "
                    "(written continuously; complete on SIGINT/SIGTERM)")

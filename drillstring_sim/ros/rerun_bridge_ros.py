@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -17,8 +16,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
 from drillstring_sim import interfaces
-from drillstring_sim.ros.rerun_bridge import (FLUSH_ROWS, STAMPLESS_TOPICS, FlushPolicy, default_flush_period,
-                                          validate_parameters)
+from drillstring_sim.core.schema import defaults, specs
+from drillstring_sim.ros.descriptors import declare, log_rejections
+from drillstring_sim.ros.rerun_bridge import (STAMPLESS_TOPICS, FlushPolicy, RerunBridgeParameters,
+                                              default_flush_period)
 from drillstring_sim.io.rerun_log import Assembler
 
 
@@ -31,11 +32,11 @@ class RerunBridge(Node):
         self.rec = None
         self.received = 0
         self.trailing = "pair"
-        rows, flush, depth = validate_parameters(  # raises ParameterError (one clear line)
-            self._param("flush_rows", FLUSH_ROWS, "send buffered rows once a series holds this many [rows]"),
-            self._param("flush_period_s", default_flush_period(viewer),
-                        "... or once the oldest buffered row waited this long [s, wall clock]"),
-            self._param("queue_depth", 2000, "subscription history per topic [messages]"))
+        schema = specs(RerunBridgeParameters)
+        declare(self, schema, {**defaults(RerunBridgeParameters), "flush_period_s": default_flush_period(viewer)})
+        log_rejections(self, schema)
+        p = RerunBridgeParameters(**{n: self.get_parameter(n).value for n in schema})  # ParameterError: one line
+        rows, flush, depth = p.flush_rows, p.flush_period_s, p.queue_depth
         self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
         self.subs = self._subscribe(depth)
         self._warned_js = False
@@ -43,10 +44,6 @@ class RerunBridge(Node):
         # wakes the executor so a row's wait is checked on time when nothing arrives
         self.timer = self.create_timer(min(flush, 0.1), self.maybe_flush,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
-
-    def _param(self, name, default, text):
-        """Declared with any type accepted: :func:`validate_parameters` checks them."""
-        return self.declare_parameter(name, default, ParameterDescriptor(description=text, dynamic_typing=True)).value
 
     def _events(self, topic):
         """Every subscription logs its matches (our side of the match is complete)."""

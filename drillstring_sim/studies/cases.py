@@ -16,7 +16,6 @@ Anything a section leaves out takes the default (paper Table 1, see
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -30,15 +29,29 @@ from drillstring_pid.registry import controller_names
 from drillstring_sim.core.errors import ConfigError, ParameterError
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant_settings import PlantSettings
-from drillstring_sim.core.validation import choice, invalid
+from drillstring_sim.core.schema import check, param, specs
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
 #: Controllers a case may name (the registry's), or ``none`` for open loop.
 CONTROLLERS = ("none", *controller_names())
-RUN_KEYS = ("duration_s", "controller", "description")
 #: ROS parameters every node accepts; ignored by the core.
 ROS_KEYS = ("use_sim_time",)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The ``/drillstring/run`` section: read by the ``drillstring`` command only (no node has this name)."""
+
+    duration_s: float = param(100.0, "simulated time of a run of the case", "s", rule="> 0")
+    controller: str = param("none", "the closed loop's controller (none: open loop)", choices=CONTROLLERS)
+    description: str = param("", "what the case shows", kind=str)
+
+    def __post_init__(self) -> None:
+        check(self)
+
+
+RUN_KEYS = tuple(specs(RunSettings))
 
 
 class _ParamLoader(yaml.SafeLoader):
@@ -234,17 +247,12 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
     unknown = sorted(set(run) - set(RUN_KEYS))
     if unknown:
         raise ParameterError(f"{where}unknown run setting {unknown[0]!r} (known: {', '.join(RUN_KEYS)})")
-    duration = run.get("duration_s", 100.0)
     try:
-        controller = choice("controller", run.get("controller", "none"), CONTROLLERS)
-        if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (
-                math.isfinite(duration) and duration > 0):
-            raise invalid("duration_s", duration, "must be a number > 0 s")
+        r = RunSettings(**{**run, "description": str(run.get("description", ""))})
     except ParameterError as exc:
         raise blame(exc, RUN) from None
-    return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=controller,
-                duration_s=float(duration), description=str(run.get("description", "")),
-                sections=sections)
+    return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=r.controller,
+                duration_s=r.duration_s, description=r.description, sections=sections)
 
 
 def load_case(case: str | os.PathLike, overrides: dict[str, dict[str, Any]] | None = None) -> Case:
