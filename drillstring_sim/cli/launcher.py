@@ -366,6 +366,21 @@ def check_outputs(args) -> None:
         raise ConfigError(f"--rerun {args.rerun!r}: directory {os.path.dirname(args.rerun) or '.'!r} does not exist")
 
 
+def controller_process(case, controller: str, duration: float, params: dict, params_file: Path) -> tuple:
+    """(child name, argv, writer?) of the controller's node: the pid from the case file, the others from
+    their section written as drillstring compare does."""
+    entry = REGISTRY[controller]
+    exe = find_executable(entry.executable)
+    if exe is None:
+        raise RunError(f"{entry.executable} executable not found (run `make setup`)")
+    if controller == "pid":
+        return "pid", _node_argv(exe, case.path, params), False
+    from drillstring_sim.studies.compare import write_params
+
+    write_params(case, params_file, duration, [controller])
+    return entry.section, _node_argv(exe, params_file, params), False
+
+
 def plan(args) -> dict:
     """Validate everything before anything starts; returns the process plan."""
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -423,28 +438,13 @@ def plan(args) -> dict:
         procs.append(("rerun_bridge", [_check_writer("rerun_bridge", "drillstring_sim.ros.rerun_bridge", "--rerun"),
                                        "--save", args.rerun], True))
     procs.append(("plant", _node_argv(plant_exe, case.path, plant_params), False))
-    if controller == "pid":
-        pid_exe = find_executable("pid_node")
-        if pid_exe is None:
-            raise RunError("pid_node executable not found (run `make setup`)")
-        pid_params = {**overrides.get("pid", {}), **pid_node_only, "stats_file": stats_file("pid")}
+    if controller != "none":
+        # state_timeout_s, realtime_priority...: the same node parameters for every controller
+        ctrl_params = {**(overrides.get("pid", {}) if controller == "pid" else {}), **pid_node_only,
+                       "stats_file": stats_file(controller)}
         if "command_timeout_s" in plant_params:  # recording in lockstep: the same patience for stalls
-            pid_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
-        procs.append(("pid", _node_argv(pid_exe, case.path, pid_params), False))
-    elif controller != "none":
-        # the other controllers of drillstring_pid: their section written as drillstring compare does
-        from drillstring_sim.studies.compare import write_params
-
-        exe = find_executable(REGISTRY[controller].executable)
-        if exe is None:
-            raise RunError(f"{REGISTRY[controller].executable} executable not found (run `make setup`)")
-        params_file = run_tmp / "params.yaml"
-        write_params(case, params_file, duration, [controller])
-        # state_timeout_s, realtime_priority...: the same node parameters
-        ctrl_params = {**pid_node_only, "stats_file": stats_file(controller)}
-        if "command_timeout_s" in plant_params:
             ctrl_params.setdefault("state_timeout_s", plant_params["command_timeout_s"])
-        procs.append((REGISTRY[controller].section, _node_argv(exe, params_file, ctrl_params), False))
+        procs.append(controller_process(case, controller, duration, ctrl_params, run_tmp / "params.yaml"))
     if getattr(args, "in_process", False):
         if controller == "none":
             raise ParameterError("--in-process: needs a controller (the case's is none; give --controller)")

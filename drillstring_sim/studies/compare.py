@@ -322,6 +322,33 @@ def stamp_findings(diagnostics: dict, notes: list[str]) -> list[str]:
     return violations
 
 
+def check_reset(harness, trace, out: Outcome, target: float, timeout_s: float, procs) -> None:
+    """After the run: ``~/reset`` and resume the plant; the controller must repeat the first ``target`` s."""
+    harness.clear()
+    if harness.call("reset") and harness.call("resume"):
+        if _wait(lambda: harness.latest_t() >= target - 1e-9, timeout_s, procs):
+            harness.call("pause")
+            again = harness.trace()
+            first = trace.head(target)
+            n = min(len(first.t), len(again.t))
+            if n < 2 or not np.array_equal(again.t[:n], first.t[:n]):
+                out.violations.append("after ~/reset the run did not restart from t=0")
+                diff = np.zeros(1)
+            else:
+                scale = max(1.0, float(np.max(np.abs(first.T_m[:n]))))
+                diff = np.abs(again.omega_b[:n] - first.omega_b[:n]) + \
+                    np.abs(again.T_m[:n] - first.T_m[:n]) / scale
+            if np.max(diff) > REPEAT_TOL:
+                k = int(np.argmax(diff > REPEAT_TOL))
+                out.violations.append(f"does not respect reset: after ~/reset the run differs from "
+                                      f"t={again.t[k]:.2f} s on (T_m {again.T_m[k]:.6g} vs "
+                                      f"{first.T_m[k]:.6g} N·m)")
+        else:
+            out.violations.append("after ~/reset the loop did not run again")
+    else:
+        out.notes.append("plant ~/reset or ~/resume not available: reset not checked")
+
+
 def run_lockstep(case, label: str, argv: list[str], duration: float, params: Path, log_dir: Path,
                  harness: Harness, *, reset_check_s: float, timeout_s: float) -> Outcome:
     """One controller process against a lockstep plant; trace plus conformance findings."""
@@ -361,30 +388,7 @@ def run_lockstep(case, label: str, argv: list[str], duration: float, params: Pat
         if done and n_states < expected:
             out.notes.append(f"harness recorded {n_states} of {expected} states")
         if done and reset_check_s > 0 and ctrl.poll() is None:
-            harness.clear()
-            if harness.call("reset") and harness.call("resume"):
-                target = min(reset_check_s, duration)
-                if _wait(lambda: harness.latest_t() >= target - 1e-9, timeout_s, procs):
-                    harness.call("pause")
-                    again = harness.trace()
-                    first = trace.head(target)
-                    n = min(len(first.t), len(again.t))
-                    if n < 2 or not np.array_equal(again.t[:n], first.t[:n]):
-                        out.violations.append("after ~/reset the run did not restart from t=0")
-                        diff = np.zeros(1)
-                    else:
-                        scale = max(1.0, float(np.max(np.abs(first.T_m[:n]))))
-                        diff = np.abs(again.omega_b[:n] - first.omega_b[:n]) + \
-                            np.abs(again.T_m[:n] - first.T_m[:n]) / scale
-                    if np.max(diff) > REPEAT_TOL:
-                        k = int(np.argmax(diff > REPEAT_TOL))
-                        out.violations.append(f"does not respect reset: after ~/reset the run differs from "
-                                              f"t={again.t[k]:.2f} s on (T_m {again.T_m[k]:.6g} vs "
-                                              f"{first.T_m[k]:.6g} N·m)")
-                else:
-                    out.violations.append("after ~/reset the loop did not run again")
-            else:
-                out.notes.append("plant ~/reset or ~/resume not available: reset not checked")
+            check_reset(harness, trace, out, min(reset_check_s, duration), timeout_s, procs)
         if ctrl.poll() is not None and ctrl.returncode not in (0, -signal.SIGINT):
             out.violations.append(f"controller exited with status {ctrl.returncode}")
     finally:
