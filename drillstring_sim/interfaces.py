@@ -11,6 +11,18 @@ PID_NODE = "pid"
 JOINT_STATES = "/drillstring/joint_states"  # sensor_msgs/msg/JointState, every control period
 JOINT_NAMES = ("turntable", "bit")  # position rad, velocity rad/s, effort N·m (T_m; T_fb)
 
+#: The whole string (model "string" only): sensor_msgs/msg/JointState at quantities_rate_hz, name
+#: [string_0 (top drive) ... string_N (bit)], position rad, velocity rad/s of every node, effort empty,
+#: header.stamp = the stamp of the joint_states of the same state.
+STRING_STATES = "/drillstring/string/joint_states"
+STRING_JOINT_PREFIX = "string_"
+
+
+def string_joint_names(n_elements: int) -> list[str]:
+    """``string_0`` (the top drive) … ``string_N`` (the bit) of a string of ``n_elements`` elements."""
+    return [f"{STRING_JOINT_PREFIX}{i}" for i in range(n_elements + 1)]
+
+
 #: The stamped command: sensor_msgs/msg/JointState, name [turntable], effort [T_m N·m] (torque drive) or
 #: velocity [omega_r rad/s] (velocity drive), header.stamp = the stamp of the joint_states it answers.
 JOINT_COMMAND = "/drillstring/joint_command"
@@ -54,6 +66,7 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray, 1 Hz
 TYPES = {
     JOINT_STATES: "sensor_msgs/msg/JointState",
     JOINT_COMMAND: "sensor_msgs/msg/JointState",
+    STRING_STATES: "sensor_msgs/msg/JointState",
     TORQUE_CMD: "std_msgs/msg/Float64",
     VELOCITY_CMD: "std_msgs/msg/Float64",
     STUCK: "std_msgs/msg/Bool",
