@@ -18,6 +18,7 @@ from drillstring_pid.ros.controller_node import ControllerNodeParameters  # noqa
 from drillstring_sim.core.parameters import PlantParameters  # noqa: E402
 from drillstring_sim.core.plant_settings import PlantSettings  # noqa: E402
 from drillstring_sim.core.schema import markdown_table  # noqa: E402
+from drillstring_sim.core.string_model import StringParameters  # noqa: E402
 from drillstring_sim.ros.plant_node import PlantNodeParameters  # noqa: E402
 from drillstring_sim.ros.rerun_bridge import RerunBridgeParameters  # noqa: E402
 from drillstring_sim.studies.cases import RunSettings  # noqa: E402
@@ -39,7 +40,10 @@ def page() -> str:
     parts = [HEAD,
              "## Plant model (`/drillstring/plant`, paper Table 1)\n", markdown_table(PlantParameters),
              "\n## Plant drive and clock settings (`/drillstring/plant`)\n", markdown_table(PlantSettings),
-             "\n## Plant node parameters (`/drillstring/plant`)\n", markdown_table(PlantNodeParameters)]
+             "\n## Plant node parameters (`/drillstring/plant`)\n", markdown_table(PlantNodeParameters),
+             "\n## String model (`/drillstring/plant`, `model: string`; docs/string-model.md)\n",
+             "The bit's friction takes W_ob, R_b, mu_sb, mu_cb, D_v, gamma and v_f of the plant model above.\n",
+             markdown_table(StringParameters)]
     for c in REGISTRY.values():
         parts += [f"\n## Controller `{c.name}` (`/drillstring/{c.section}`, `{c.executable}`)\n",
                   f"{c.summary[0].upper() + c.summary[1:]}.\n", markdown_table(c.gains)]

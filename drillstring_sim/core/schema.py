@@ -96,6 +96,8 @@ def check_value(name: str, value: Any, spec: Spec, *, labels: bool = False) -> A
         return value
     what = f" ({spec.label})" if labels else ""
     if spec.integer:
+        if isinstance(value, float) and value.is_integer():  # 200.0 or 2e2 in a YAML file: the count 200
+            value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
             raise invalid(name, value, "expected an integer" + what)
     else:

@@ -63,8 +63,8 @@ period with a held input (:meth:`StringStepper.advance`, for a node);
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Callable, NamedTuple
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,6 +72,7 @@ from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.friction import at_rest, breakaway_direction, friction_law, slip_friction, sticks
 from drillstring_sim.core.integrator import REVERSAL, SLIP, STICK, locate_event
 from drillstring_sim.core.model import DRIVE_MODES, PlantOutputs
+from drillstring_sim.core.simulation import Controller, SimulationResult
 from drillstring_sim.core.string_model import StringModel
 
 METHODS = ("exponential", "rk4")
@@ -797,33 +798,20 @@ class StringStepper:
 # -- offline runs ---------------------------------------------------------------------------
 
 #: A controller maps (t [s], measured outputs) to the command [N·m or rad/s] (as in ``simulation``).
-Controller = Callable[[float, PlantOutputs], float]
 
 
 @dataclass
-class StringResult:
+class StringResult(SimulationResult):
     """Time series of one run (numpy arrays, SI units): top and bit quantities per output instant.
 
-    The names of :class:`~drillstring_sim.core.simulation.SimulationResult`
-    (``theta_r``, ``omega_r``: the top node; ``theta_b``, ``omega_b``: the
-    bit) plus ``T_top``, the torque in the string's top element.
-    ``theta``, ``omega``: every node's angle and speed, ``(len(t_state),
-    N + 1)``, top first, sampled at ``t_state`` (every ``state_every``-th
-    instant; None when not recorded).
+    A :class:`~drillstring_sim.core.simulation.SimulationResult` (``theta_r``, ``omega_r``: the top
+    node; ``theta_b``, ``omega_b``: the bit; ``params``: the bit's friction parameters), plus
+    ``T_top``, the torque in the string's top element, and ``theta``, ``omega``: every node's angle
+    and speed, ``(len(t_state), N + 1)``, top first, sampled at ``t_state`` (every
+    ``state_every``-th instant; None when not recorded).
     """
 
-    t: np.ndarray
-    theta_r: np.ndarray
-    omega_r: np.ndarray
-    theta_b: np.ndarray
-    omega_b: np.ndarray
-    alpha_b: np.ndarray
-    T_m: np.ndarray
-    T_top: np.ndarray
-    T_eb: np.ndarray
-    T_fb: np.ndarray
-    stuck: np.ndarray
-    events: list = field(default_factory=list)
+    T_top: np.ndarray | None = None
     t_state: np.ndarray | None = None
     theta: np.ndarray | None = None
     omega: np.ndarray | None = None
@@ -884,7 +872,8 @@ def simulate_string(model: StringModel, duration_s: float, *, drive_mode: str = 
     if not all(np.all(np.isfinite(v)) for v in cols.values()):
         bad = int(np.argmax(~np.isfinite(cols["omega_b"] + cols["theta_r"] + cols["omega_r"] + cols["theta_b"])))
         raise FloatingPointError(f"state became non-finite at t={bad * dt:.6f} s")
-    result = StringResult(t=np.arange(n + 1) * dt, **cols, stuck=stuck_all, events=events, model=model)
+    result = StringResult(t=np.arange(n + 1) * dt, **cols, stuck=stuck_all, events=events, model=model,
+                          params=model.plant)
     if state_every:
         idx = np.arange(0, n + 1, state_every)
         result.t_state = idx * dt

@@ -40,30 +40,11 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 
 from drillstring_sim.core.parameters import PlantParameters
-from drillstring_sim.core.validation import as_number, choice, invalid, reject_unknown, require, require_below
+from drillstring_sim.core.schema import check, param
+from drillstring_sim.core.validation import choice, invalid, reject_unknown, require_below
 
 #: ``model``: the paper's two inertias (eq. 1, Table 1) or the discretised string
 MODELS = ("lumped2", "string")
-
-#: field → what it is [unit], for messages
-LABELS = {
-    "n_elements": "number of elements [1]",
-    "pipe_length_m": "drill-pipe length [m]",
-    "pipe_od_m": "drill-pipe outer diameter [m]",
-    "pipe_id_m": "drill-pipe inner diameter [m]",
-    "bha_length_m": "BHA length [m]",
-    "bha_od_m": "BHA outer diameter [m]",
-    "bha_id_m": "BHA inner diameter [m]",
-    "G_pa": "shear modulus [Pa]",
-    "rho_kg_m3": "density [kg/m³]",
-    "J_td": "top-drive moment of inertia [kg·m²]",
-    "J_bit_kg_m2": "moment of inertia lumped at the bit [kg·m²]",
-    "top_damping_nm_s_rad": "viscous damping at the top drive [N·m·s/rad]",
-    "bit_damping_nm_s_rad": "viscous damping lumped at the bit [N·m·s/rad]",
-    "pipe_damping_nm_s_rad_m": "drilling-fluid damping along the pipe [N·m·s/rad per m]",
-    "bha_damping_nm_s_rad_m": "drilling-fluid damping along the BHA [N·m·s/rad per m]",
-    "kelvin_voigt_s": "material (Kelvin-Voigt) damping time [s]",
-}
 
 INCH = 0.0254  # m
 
@@ -81,43 +62,34 @@ class StringParameters:
     ``J_bit_kg_m2`` plus half the last pipe element).
     """
 
-    model: str = "string"
-    n_elements: int = 200
-    pipe_length_m: float = 3000.0
-    pipe_od_m: float = 5.0 * INCH
-    pipe_id_m: float = 4.276 * INCH
-    bha_length_m: float = 200.0
-    bha_od_m: float = 6.5 * INCH
-    bha_id_m: float = 2.8 * INCH
-    G_pa: float = 79.6e9
-    rho_kg_m3: float = 7850.0
-    J_td: float = 2122.0
-    J_bit_kg_m2: float = 0.0
-    top_damping_nm_s_rad: float = 325.0
-    bit_damping_nm_s_rad: float = 0.0
-    pipe_damping_nm_s_rad_m: float = 0.01
-    bha_damping_nm_s_rad_m: float = 0.01
-    kelvin_voigt_s: float = 0.0
+    model: str = param("string", "lumped2: the paper's 2-DOF model (eq. 1); string: the N-element string",
+                       choices=MODELS, live=False)
+    n_elements: int = param(200, "number of torsional elements of the string", rule=">= 1", integer=True,
+                            live=False)
+    pipe_length_m: float = param(3000.0, "drill-pipe length", "m", rule="> 0", live=False)
+    pipe_od_m: float = param(5.0 * INCH, "drill-pipe outer diameter", "m", rule="> 0", live=False)
+    pipe_id_m: float = param(4.276 * INCH, "drill-pipe inner diameter", "m", rule=">= 0", live=False)
+    bha_length_m: float = param(200.0, "BHA length (0: no BHA)", "m", rule=">= 0", live=False)
+    bha_od_m: float = param(6.5 * INCH, "BHA outer diameter", "m", rule="> 0", live=False)
+    bha_id_m: float = param(2.8 * INCH, "BHA inner diameter", "m", rule=">= 0", live=False)
+    G_pa: float = param(79.6e9, "shear modulus of the steel", "Pa", rule="> 0", live=False)
+    rho_kg_m3: float = param(7850.0, "density of the steel", "kg/m³", rule="> 0", live=False)
+    J_td: float = param(2122.0, "top-drive moment of inertia", "kg·m²", rule="> 0", live=False)
+    J_bit_kg_m2: float = param(0.0, "moment of inertia lumped at the bit", "kg·m²", rule=">= 0", live=False)
+    top_damping_nm_s_rad: float = param(325.0, "viscous damping at the top drive", "N·m·s/rad", rule=">= 0",
+                                        live=False)
+    bit_damping_nm_s_rad: float = param(0.0, "viscous damping lumped at the bit", "N·m·s/rad", rule=">= 0",
+                                        live=False)
+    pipe_damping_nm_s_rad_m: float = param(0.01, "drilling-fluid damping along the pipe, per metre",
+                                           "N·m·s/rad/m", rule=">= 0", live=False)
+    bha_damping_nm_s_rad_m: float = param(0.01, "drilling-fluid damping along the BHA, per metre",
+                                          "N·m·s/rad/m", rule=">= 0", live=False)
+    kelvin_voigt_s: float = param(0.0, "material (Kelvin-Voigt) damping time", "s", rule=">= 0", live=False)
     #: the bit's friction parameters (W_ob, R_b, friction coefficients); with model="lumped2" the whole model
     plant: PlantParameters = PlantParameters()
 
     def __post_init__(self) -> None:
-        choice("model", self.model, MODELS)
-        n = self.n_elements
-        if isinstance(n, bool) or not isinstance(n, (int, float)) or not (
-                isinstance(n, int) or (math.isfinite(n) and n == int(n))):
-            raise invalid("n_elements", n, f"expected an integer ({LABELS['n_elements']})")
-        object.__setattr__(self, "n_elements", int(n))
-        if self.n_elements < 1:
-            raise invalid("n_elements", self.n_elements, f"must be >= 1 ({LABELS['n_elements']})")
-        for name in LABELS:
-            if name != "n_elements":
-                object.__setattr__(self, name, as_number(name, getattr(self, name), LABELS[name], nan=True))
-                require(self, (name,), "finite", LABELS)
-        require(self, ("pipe_length_m", "pipe_od_m", "bha_od_m", "G_pa", "rho_kg_m3", "J_td"), "> 0", LABELS)
-        require(self, ("pipe_id_m", "bha_id_m", "bha_length_m", "J_bit_kg_m2", "top_damping_nm_s_rad",
-                       "bit_damping_nm_s_rad", "pipe_damping_nm_s_rad_m", "bha_damping_nm_s_rad_m",
-                       "kelvin_voigt_s"), ">= 0", LABELS)
+        check(self, labels=True)
         require_below(self, "pipe_id_m", "pipe_od_m")
         require_below(self, "bha_id_m", "bha_od_m")
         if not isinstance(self.plant, PlantParameters):

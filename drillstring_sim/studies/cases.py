@@ -30,6 +30,8 @@ from drillstring_sim.core.errors import ConfigError, ParameterError
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant_settings import PlantSettings
 from drillstring_sim.core.schema import check, param, specs
+from drillstring_sim.core.string_model import StringParameters
+from drillstring_sim.core.validation import invalid
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
@@ -103,6 +105,8 @@ class Case:
     settings: PlantSettings
     pid: PIDGains
     controller: str = "none"
+    #: the N-element string (``model: string`` in the plant section), else None: the paper's 2-DOF model
+    string: StringParameters | None = None
     duration_s: float = 100.0
     description: str = ""
     sections: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -156,7 +160,7 @@ def read_sections(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def _owner(name: str, option: str) -> str:
-    if name in PlantParameters.names() or name in PlantSettings.names():
+    if name in PlantParameters.names() or name in PlantSettings.names() or name in StringParameters.names():
         return PLANT
     if name in PIDGains.names():
         return PID_SECTION
@@ -230,12 +234,14 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
 
     plant_values = {k: v for k, v in sections.get(PLANT, {}).items() if k not in ROS_KEYS}
     model_names, setting_names = set(PlantParameters.names()), set(PlantSettings.names())
-    unknown = sorted(set(plant_values) - model_names - setting_names)
+    string_names = set(StringParameters.names())
+    unknown = sorted(set(plant_values) - model_names - setting_names - string_names)
     if unknown:
-        raise ParameterError(f"unknown plant parameter {unknown[0]!r}")
+        raise ParameterError(f"{where}unknown plant parameter {unknown[0]!r}")
     try:
         plant = PlantParameters.from_mapping({k: v for k, v in plant_values.items() if k in model_names})
         settings = PlantSettings.from_mapping({k: v for k, v in plant_values.items() if k in setting_names})
+        string = string_of(plant, {k: v for k, v in plant_values.items() if k in string_names})
     except ParameterError as exc:
         raise blame(exc, PLANT) from None
     try:
@@ -252,7 +258,22 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
     except ParameterError as exc:
         raise blame(exc, RUN) from None
     return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=r.controller,
-                duration_s=r.duration_s, description=r.description, sections=sections)
+                string=string, duration_s=r.duration_s, description=r.description, sections=sections)
+
+
+def string_of(plant: PlantParameters, values: dict[str, Any]) -> StringParameters | None:
+    """The string of a plant section (``model: string`` and its geometry), or None for the 2-DOF model.
+
+    Geometry given to the 2-DOF model would be ignored, so it is an error that names it.
+    """
+    model = values.get("model", "lumped2")
+    if model == "lumped2":
+        extra = sorted(set(values) - {"model"})
+        if extra:
+            raise invalid(extra[0], values[extra[0]], "is a parameter of the string model: set model: string "
+                          "(the 2-DOF model of the paper takes J_r, J_b, k, c)", "model")
+        return None
+    return StringParameters.from_mapping({**values, "model": model}, base=StringParameters(plant=plant))
 
 
 def load_case(case: str | os.PathLike, overrides: dict[str, dict[str, Any]] | None = None) -> Case:

@@ -6,6 +6,8 @@ from drillstring_pid import registry
 from drillstring_sim.studies.cases import Case
 from drillstring_sim.core.metrics import summarize
 from drillstring_sim.core.simulation import SimulationResult, simulate
+from drillstring_sim.core.string_integrator import simulate_string
+from drillstring_sim.core.string_model import discretize
 
 
 def make_controller(case: Case):
@@ -15,12 +17,20 @@ def make_controller(case: Case):
     return registry.make(case.controller, registry.case_gains(case, case.controller))
 
 
-def simulate_case(case: Case, duration_s: float | None = None) -> SimulationResult:
-    """Simulate ``case`` at its control rate ``rate_hz`` for its (or the given) duration."""
+def simulate_case(case: Case, duration_s: float | None = None, *, state_every: int = 0):
+    """Simulate ``case`` at its control rate ``rate_hz`` for its (or the given) duration.
+
+    The 2-DOF model gives a :class:`SimulationResult`, the string (``model: string``) a
+    :class:`~drillstring_sim.core.string_integrator.StringResult` with the same columns (and every
+    node's angle and speed every ``state_every``-th sample; 0: none).
+    """
     s = case.settings
-    return simulate(case.plant, case.duration_s if duration_s is None else duration_s,
-                    drive_mode=s.drive_mode, command=s.open_loop_command,
-                    controller=make_controller(case), dt=s.period_s, max_step=s.max_step_s)
+    duration = case.duration_s if duration_s is None else duration_s
+    run = dict(drive_mode=s.drive_mode, command=s.open_loop_command, controller=make_controller(case),
+               dt=s.period_s, max_step=s.max_step_s)
+    if case.string is not None:
+        return simulate_string(discretize(case.string), duration, state_every=state_every, **run)
+    return simulate(case.plant, duration, **run)
 
 
 def case_metrics(case: Case, result: SimulationResult) -> dict:
