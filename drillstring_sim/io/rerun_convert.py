@@ -4,7 +4,10 @@ Same entities, ``sim_time`` timeline and blueprint as the live bridge
 (:mod:`drillstring_sim.io.rerun_log`): joint_states rows at their
 ``header.stamp``; the stampless Float64/Bool topics paired with the newest
 joint_states published before them (MCAP ``publish_time``, the sender's
-time stamp).  The output is written to a temporary file and renamed when
+time stamp); a ``model: string`` bag's ``string/joint_states`` (every node of the
+string, at its ``header.stamp``) as the string's twist profile and speed heat map
+(:class:`~drillstring_sim.io.rerun_log.StringLog`, depth axis = node index), with the
+blueprint that shows them.  The output is written to a temporary file and renamed when
 complete, so a failed conversion never leaves a partial ``.rrd`` and an
 existing file is only replaced with ``--force``.
 """
@@ -74,16 +77,20 @@ def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict
         info = reader.topics.get(topic)
         if info is not None and info.type == interfaces.TYPES[topic]:
             scalar_topics[topic] = (quantity, Bool if info.type.endswith("/Bool") else Float64)
+    info = reader.topics.get(interfaces.STRING_STATES)
+    has_string = info is not None and info.type == interfaces.TYPES[interfaces.STRING_STATES]
+    strings = rerun_log.StringLog() if has_string else None
     tmp = out.with_name(f".{out.name}.part")
     assembler = rerun_log.Assembler(joint_names=interfaces.JOINT_NAMES)
     rec = rerun_log.open_recording()
-    rec.save(tmp, default_blueprint=rerun_log.blueprint())
+    rec.save(tmp, default_blueprint=rerun_log.blueprint(string=has_string))
     t_first = t_last = None
     try:
         rerun_log.log_styles(rec)
         n = 0
         commands = [interfaces.JOINT_COMMAND] if interfaces.JOINT_COMMAND in reader.topics else []
-        for m in reader.messages([interfaces.JOINT_STATES, *scalar_topics, *commands]):
+        string_topic = [interfaces.STRING_STATES] if has_string else []
+        for m in reader.messages([interfaces.JOINT_STATES, *scalar_topics, *commands, *string_topic]):
             published = m.publish_time_ns or m.log_time_ns
             if m.topic == interfaces.JOINT_STATES:
                 js = deserialize_message(m.data, JointState)
@@ -91,6 +98,9 @@ def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict
                 if assembler.joint_state(t, published, js.name, js.position, js.velocity, js.effort):
                     t_first = t if t_first is None else t_first
                     t_last = t
+            elif m.topic == interfaces.STRING_STATES:
+                st = deserialize_message(m.data, JointState)
+                strings.state(_stamp_ns(st.header.stamp), st.name, st.position, st.velocity)
             elif m.topic == interfaces.JOINT_COMMAND:
                 jc = deserialize_message(m.data, JointState)
                 command = interfaces.joint_command_value(jc.name, jc.effort, jc.velocity)
@@ -102,7 +112,11 @@ def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict
             n += 1
             if n % flush_every == 0:
                 assembler.flush(rec)
+                if strings is not None:
+                    strings.flush(rec)
         assembler.flush(rec, final=True)
+        if strings is not None:
+            strings.flush(rec, final=True)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, out)
@@ -111,7 +125,9 @@ def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict
         tmp.unlink(missing_ok=True)
         raise
     return {"rows": dict(assembler.rows), "unpaired": assembler.unpaired,
-            "bad_joint_states": assembler.bad_joint_states, "t_first_ns": t_first, "t_last_ns": t_last}
+            "bad_joint_states": assembler.bad_joint_states, "t_first_ns": t_first, "t_last_ns": t_last,
+            "string_rows": strings.rows if strings else 0, "string_frames": strings.frames if strings else 0,
+            "bad_string_states": strings.bad_states if strings else 0}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,7 +144,11 @@ def main(argv: list[str] | None = None) -> int:
           + (f"; {result['unpaired']} stampless samples before the first joint_states skipped"
              if result["unpaired"] else "")
           + (f"; {result['bad_joint_states']} joint_states without joints {interfaces.JOINT_NAMES} skipped"
-             if result["bad_joint_states"] else ""))
+             if result["bad_joint_states"] else "")
+          + (f"; string: {result['string_rows']} states, {result['string_frames']} heat-map frames"
+             if result["string_rows"] else "")
+          + (f"; {result['bad_string_states']} string states not matching the contract skipped"
+             if result["bad_string_states"] else ""))
     return 0
 
 

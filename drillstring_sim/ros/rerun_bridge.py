@@ -9,7 +9,11 @@ Subscribes to the topic contract (:mod:`drillstring_sim.interfaces`):
 its ``header.stamp`` as ``sim_time``; the stampless topics ``bit/acceleration``,
 ``bit/drive_torque``, ``bit/stuck``, ``turntable/torque_cmd`` and
 ``turntable/velocity_cmd`` are paired with the newest joint_states published
-before them (see :class:`drillstring_sim.io.rerun_log.Assembler`).  The other
+before them (see :class:`drillstring_sim.io.rerun_log.Assembler`).  With
+``model: string`` the plant also publishes ``string/joint_states`` (every node;
+stamped): its twist profile and speed heat map (:class:`~drillstring_sim.io.rerun_log.StringLog`,
+depth axis = node index) are logged too, and the first string state switches the
+recording's blueprint to the layout with the string's views.  The other
 Float64 quantity topics duplicate joint_states and are not subscribed.
 Rows are buffered and sent with ``send_columns`` by :class:`FlushPolicy`:
 once ``flush_rows`` rows are buffered, or once the oldest has waited
@@ -114,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "(headless: no viewer is started unless --spawn is given).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="At least one of --save, --serve, --connect, --spawn is required; they combine.\n\n"
-               f"subscribes {interfaces.JOINT_STATES} (sim_time = header.stamp) and\n           "
+               f"subscribes {interfaces.JOINT_STATES} (sim_time = header.stamp),\n           "
+               f"{interfaces.STRING_STATES} (model string: the whole string; header.stamp) and\n           "
                + "\n           ".join(t for t, _ in STAMPLESS_TOPICS.values())
                + "\n           (stampless: paired with the newest joint_states published before them)\n"
                "ROS parameters (after --ros-args, e.g. -p flush_period_s:=0.05):\n"

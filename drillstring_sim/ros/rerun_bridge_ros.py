@@ -20,7 +20,8 @@ from drillstring_sim.core.schema import defaults, specs
 from drillstring_sim.ros.descriptors import declare, log_rejections
 from drillstring_sim.ros.rerun_bridge import (STAMPLESS_TOPICS, FlushPolicy, RerunBridgeParameters,
                                               default_flush_period)
-from drillstring_sim.io.rerun_log import Assembler
+from drillstring_sim.io import rerun_log
+from drillstring_sim.io.rerun_log import Assembler, StringLog
 
 
 class RerunBridge(Node):
@@ -38,6 +39,9 @@ class RerunBridge(Node):
         p = RerunBridgeParameters(**{n: self.get_parameter(n).value for n in schema})  # ParameterError: one line
         rows, flush, depth = p.flush_rows, p.flush_period_s, p.queue_depth
         self.assembler = Assembler(joint_names=interfaces.JOINT_NAMES)
+        self.strings = StringLog()  # model "string": depth axis = node index (the topic carries names only)
+        self._string_blueprint = False
+        self._warned_string = False
         self.subs = self._subscribe(depth)
         self._warned_js = False
         self.policy = FlushPolicy(rows, flush)
@@ -63,6 +67,10 @@ class RerunBridge(Node):
             cb = self._make_scalar_cb(quantity)
             subs.append((self.create_subscription(msg_type, topic, cb, qos, event_callbacks=self._events(topic)),
                          cb))
+        # the whole string (model "string"), stamped like joint_states
+        subs.append((self.create_subscription(JointState, interfaces.STRING_STATES, self._on_string_state, qos,
+                                              event_callbacks=self._events(interfaces.STRING_STATES)),
+                     self._on_string_state))
         # stamped commands: plotted as torque_cmd / velocity_cmd, like the plain ones
         subs.append((self.create_subscription(JointState, interfaces.JOINT_COMMAND, self._on_joint_command,
                                               qos, event_callbacks=self._events(interfaces.JOINT_COMMAND)),
@@ -72,7 +80,8 @@ class RerunBridge(Node):
     def attach(self, rec):
         self.rec = rec
         self.get_logger().info(
-            f"logging {interfaces.JOINT_STATES} and {len(STAMPLESS_TOPICS)} stampless topics to Rerun "
+            f"logging {interfaces.JOINT_STATES}, {interfaces.STRING_STATES} and {len(STAMPLESS_TOPICS)} "
+            f"stampless topics to Rerun "
             f"on timeline 'sim_time' (sent at {self.policy.max_rows} rows or after "
             f"{self.policy.max_wait_s:g} s)")
 
@@ -146,6 +155,17 @@ class RerunBridge(Node):
                 f"{interfaces.JOINT_STATES}: message without joints {interfaces.JOINT_NAMES} "
                 f"(name={list(msg.name)}) ignored; further ones are counted silently")
 
+    def _on_string_state(self, msg, info):
+        self.received += 1
+        stamp = msg.header.stamp
+        ok = self.strings.state(stamp.sec * 1_000_000_000 + stamp.nanosec, msg.name, msg.position, msg.velocity)
+        if not ok and not self._warned_string:
+            self._warned_string = True
+            self.get_logger().warning(
+                f"{interfaces.STRING_STATES}: message without joints {interfaces.STRING_JOINT_PREFIX}0 … N, "
+                f"one position and velocity each (name={list(msg.name)[:4]}…) ignored; "
+                f"further ones are counted silently")
+
     def _on_joint_command(self, msg, info):
         self.received += 1
         command = interfaces.joint_command_value(msg.name, msg.effort, msg.velocity)
@@ -162,13 +182,21 @@ class RerunBridge(Node):
         return callback
 
     def maybe_flush(self):
-        if self.rec is not None and self.policy.due(self.assembler.pending_rows()):
+        if self.rec is not None and self.policy.due(self.pending_rows()):
             self.flush()
+
+    def pending_rows(self) -> int:
+        return max(self.assembler.pending_rows(), self.strings.pending_rows())
 
     def flush(self, final: bool = False):
         if self.rec is not None:
             self.assembler.flush(self.rec, final=final, trailing=self.trailing)
-            self.policy.sent(self.assembler.pending_rows())
+            if self.strings.pending_rows() and not self._string_blueprint:
+                # the first string state: the layout with the string's views
+                self.rec.send_blueprint(rerun_log.blueprint(string=True))
+                self._string_blueprint = True
+            self.strings.flush(self.rec, final=final)
+            self.policy.sent(self.pending_rows())
 
     def close(self):
         """Flush every buffered row and close the recording (idempotent)."""
@@ -187,4 +215,8 @@ class RerunBridge(Node):
             + ", ".join(f"{q} {a.rows[q]}" for q in STAMPLESS_TOPICS)
             + (f"; {a.unpaired} stampless samples before the first joint_states dropped" if a.unpaired else "")
             + (f"; {a.bad_joint_states} joint_states without the plant's joints ignored"
-               if a.bad_joint_states else ""))
+               if a.bad_joint_states else "")
+            + (f"; string {self.strings.rows} states, {self.strings.frames} heat-map frames"
+               if self.strings.rows else "")
+            + (f"; {self.strings.bad_states} string states not matching the contract ignored"
+               if self.strings.bad_states else ""))
