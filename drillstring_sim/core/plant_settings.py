@@ -15,6 +15,8 @@ from drillstring_sim.core.validation import invalid, reject_unknown
 class PlantSettings:
     """Drive, rate and clocking of the plant (SI units in the names)."""
 
+    model: str = param("lumped2", "lumped2: the paper's 2-DOF model (eq. 1); string: the N-element string of "
+                       "the geometry parameters (docs/string-model.md)", choices=("lumped2", "string"), live=False)
     drive_mode: str = param("torque", "torque: turntable driven by a motor torque; velocity: prescribed "
                             "turntable speed", choices=("torque", "velocity"))
     torque_nm: float = param(10000.0, "open-loop motor torque until the first torque command arrives "

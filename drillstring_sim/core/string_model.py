@@ -43,8 +43,6 @@ from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.schema import check, param
 from drillstring_sim.core.validation import choice, invalid, reject_unknown, require_below
 
-#: ``model``: the paper's two inertias (eq. 1, Table 1) or the discretised string
-MODELS = ("lumped2", "string")
 
 INCH = 0.0254  # m
 
@@ -56,14 +54,11 @@ class StringParameters:
     Defaults: a 3 km string of 5" drill pipe (4.276" bore) over 200 m of
     6.5" x 2.8" drill collars, steel, with the paper's top inertia and
     turntable damping (``J_td = J_r``, ``top_damping = c_r``) and the paper's
-    bit (``plant``: W_ob, R_b and friction of Table 1).  ``model="lumped2"``
-    means the paper's 2-DOF model with ``plant`` as it is (the geometry is
-    then not used).  ``bha_length_m = 0`` leaves the BHA out (the bit is then
+    bit (``plant``: W_ob, R_b and friction of Table 1).  The plant setting
+    ``model`` chooses between this string and the paper's 2-DOF model.  ``bha_length_m = 0`` leaves the BHA out (the bit is then
     ``J_bit_kg_m2`` plus half the last pipe element).
     """
 
-    model: str = param("string", "lumped2: the paper's 2-DOF model (eq. 1); string: the N-element string",
-                       choices=MODELS, live=False)
     n_elements: int = param(200, "number of torsional elements of the string", rule=">= 1", integer=True,
                             live=False)
     pipe_length_m: float = param(3000.0, "drill-pipe length", "m", rule="> 0", live=False)
@@ -85,7 +80,7 @@ class StringParameters:
     bha_damping_nm_s_rad_m: float = param(0.01, "drilling-fluid damping along the BHA, per metre",
                                           "N·m·s/rad/m", rule=">= 0", live=False)
     kelvin_voigt_s: float = param(0.0, "material (Kelvin-Voigt) damping time", "s", rule=">= 0", live=False)
-    #: the bit's friction parameters (W_ob, R_b, friction coefficients); with model="lumped2" the whole model
+    #: the bit's friction parameters (W_ob, R_b, friction coefficients of eq. 3)
     plant: PlantParameters = PlantParameters()
 
     def __post_init__(self) -> None:
@@ -205,9 +200,7 @@ def string_sections(params: StringParameters) -> tuple[Section, ...]:
 
 
 def discretize(params: StringParameters) -> StringModel:
-    """The :class:`StringModel` of ``params`` (``model="lumped2"``: :func:`string_from_plant` of ``params.plant``)."""
-    if params.model == "lumped2":
-        return string_from_plant(params.plant)
+    """The :class:`StringModel` of ``params``: its N elements from the geometry."""
     sections = string_sections(params)
     G, rho, eta = params.G_pa, params.rho_kg_m3, params.kelvin_voigt_s
     fluid = {"pipe": params.pipe_damping_nm_s_rad_m, "bha": params.bha_damping_nm_s_rad_m}

@@ -241,7 +241,7 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
     try:
         plant = PlantParameters.from_mapping({k: v for k, v in plant_values.items() if k in model_names})
         settings = PlantSettings.from_mapping({k: v for k, v in plant_values.items() if k in setting_names})
-        string = string_of(plant, {k: v for k, v in plant_values.items() if k in string_names})
+        string = string_of(plant, settings, {k: v for k, v in plant_values.items() if k in string_names})
     except ParameterError as exc:
         raise blame(exc, PLANT) from None
     try:
@@ -261,19 +261,18 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
                 string=string, duration_s=r.duration_s, description=r.description, sections=sections)
 
 
-def string_of(plant: PlantParameters, values: dict[str, Any]) -> StringParameters | None:
+def string_of(plant: PlantParameters, settings: PlantSettings, values: dict[str, Any]) -> StringParameters | None:
     """The string of a plant section (``model: string`` and its geometry), or None for the 2-DOF model.
 
     Geometry given to the 2-DOF model would be ignored, so it is an error that names it.
     """
-    model = values.get("model", "lumped2")
-    if model == "lumped2":
-        extra = sorted(set(values) - {"model"})
-        if extra:
-            raise invalid(extra[0], values[extra[0]], "is a parameter of the string model: set model: string "
+    if settings.model == "lumped2":
+        if values:
+            name = sorted(values)[0]
+            raise invalid(name, values[name], "is a parameter of the string model: set model: string "
                           "(the 2-DOF model of the paper takes J_r, J_b, k, c)", "model")
         return None
-    return StringParameters.from_mapping({**values, "model": model}, base=StringParameters(plant=plant))
+    return StringParameters.from_mapping(values, base=StringParameters(plant=plant))
 
 
 def load_case(case: str | os.PathLike, overrides: dict[str, dict[str, Any]] | None = None) -> Case:

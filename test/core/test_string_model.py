@@ -31,7 +31,6 @@ from drillstring_sim.core.string_model import (StringParameters, allocate_elemen
     ({"rho_kg_m3": "steel"}, "parameter rho_kg_m3='steel': expected a number"),
     ({"J_td": 0.0}, "parameter J_td=0.0: must be > 0"),
     ({"pipe_damping_nm_s_rad_m": -1.0}, "parameter pipe_damping_nm_s_rad_m=-1.0: must be >= 0"),
-    ({"model": "lumped3"}, "parameter model='lumped3': expected one of lumped2, string"),
     ({"W_ob": -1.0}, "parameter W_ob=-1.0: must be >= 0"),
     ({"pipe_od": 0.1}, "unknown string parameter 'pipe_od'"),
 ])
@@ -86,7 +85,6 @@ def test_one_element_has_the_form_of_eq_1():
     # the geometry with N = 1: one element over pipe and BHA, half its inertia at each end
     g = discretize(StringParameters(n_elements=1))
     assert g.n_elements == 1 and g.J[0] > StringParameters().J_td and g.J[1] > 0
-    assert discretize(StringParameters(model="lumped2")).J.tolist() == [p.J_r, p.J_b]
 
 
 def test_frequencies_free_top_include_the_rigid_mode():

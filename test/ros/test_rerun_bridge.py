@@ -40,11 +40,19 @@ def simulated(duration_s: float, dt: float, velocity_rad_s: float = 5.0):
     return simulate(PlantParameters(), duration_s, drive_mode="velocity", command=velocity_rad_s, dt=dt)
 
 
-def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_subs: int, go: str | None) -> int:
+def string_nodes(res, i: int, n_elements: int):
+    """The fake string's state i: nodes 0 … N between the turntable and the bit (angles, speeds)."""
+    x = np.arange(n_elements + 1) / n_elements
+    return res.theta_r[i] + x * (res.theta_b[i] - res.theta_r[i]), res.omega_r[i] + x * (res.omega_b[i] - res.omega_r[i])
+
+
+def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_subs: int, go: str | None,
+            string_elements: int = 0) -> int:
     """Publish a simulation's rows on the contract's topics at ``rate_hz`` rows per wall second.
 
     Starts once every publisher has ``expect_subs`` matched subscriptions (the writer's side of the match) and
     the file ``go`` exists (the test creates it once the bridge logged its side of every match).
+    ``string_elements`` > 0: also the whole string (:func:`string_nodes`), right after joint_states.
     """
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -62,6 +70,11 @@ def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_
     stuck_pub = node.create_publisher(Bool, interfaces.STUCK, qos)
     cmd_pub = node.create_publisher(Float64, interfaces.TORQUE_CMD, qos)
     all_pubs = [js_pub, stuck_pub, cmd_pub, *pubs.values()]
+    string_pub = node.create_publisher(JointState, interfaces.STRING_STATES, qos) if string_elements else None
+    if string_pub is not None:
+        all_pubs.append(string_pub)
+        st = JointState()
+        st.name = interfaces.string_joint_names(string_elements)
     deadline = time.monotonic() + wait_s
     while any(p.get_subscription_count() < expect_subs for p in all_pubs):
         if time.monotonic() > deadline:
@@ -85,6 +98,11 @@ def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_
         js.velocity = [float(res.omega_r[i]), float(res.omega_b[i])]
         js.effort = [float(res.T_m[i]), float(res.T_fb[i])]
         js_pub.publish(js)
+        if string_pub is not None:
+            st.header.stamp = js.header.stamp
+            theta, omega = string_nodes(res, i, string_elements)
+            st.position, st.velocity = theta.tolist(), omega.tolist()
+            string_pub.publish(st)
         for q, p in pubs.items():
             f.data = float(getattr(res, q)[i])
             p.publish(f)
@@ -106,11 +124,12 @@ def publish(duration_s: float, dt: float, rate_hz: float, wait_s: float, expect_
 
 
 def start_publisher(procs: Processes, duration_s: float, dt: float, rate_hz: float, go: Path,
-                    wait_s: float = 30.0):
+                    wait_s: float = 30.0, string_elements: int = 0):
     """The fake plant, started once the bridge has matched every one of its publishers."""
     pub = procs.start("fake_plant", [sys.executable, str(SELF), "--publish", "--duration", str(duration_s),
-                                     "--dt", str(dt), "--rate", str(rate_hz), "--wait", str(wait_s), "--go", str(go)])
-    topics = PUBLISHED_TOPICS
+                                     "--dt", str(dt), "--rate", str(rate_hz), "--wait", str(wait_s), "--go", str(go),
+                                     "--string", str(string_elements)])
+    topics = PUBLISHED_TOPICS + ((interfaces.STRING_STATES,) if string_elements else ())
     wait_for(lambda: all(f"{t}: matched" in procs.log("bridge") for t in topics), wait_s,
              what="the bridge matched on every topic")
     go.touch()
@@ -176,6 +195,48 @@ def test_bridge_logs_every_sample_and_closes_on_signal(tmp_path, sig):
     np.testing.assert_allclose(seg[:, 1, 0], res.theta_br, rtol=1e-6, atol=1e-6)  # float32 in Rerun
     np.testing.assert_allclose(seg[1:, 0, 1], res.omega_br[:-1], rtol=1e-6, atol=1e-6)
     assert has_blueprint(out)
+
+
+def test_bridge_logs_the_whole_string(tmp_path):
+    """model string: every string state's twist profile at its stamp, heat-map frames, the string's layout.
+
+    Runs the bridge from the source tree (the installed copy may predate the string topic)."""
+    from drillstring_sim.io.rerun_log import has_blueprint, is_complete, read_string, seconds_to_ns
+
+    out = tmp_path / "string.rrd"
+    duration, n_elements = 3.0, 10
+    res = simulated(duration, DT)
+    repo = str(SELF.parents[2])
+    with Processes(ros_env(PYTHONPATH=repo), log_dir=tmp_path) as procs:
+        bridge = procs.start("bridge", [sys.executable, "-m", "drillstring_sim.ros.rerun_bridge", "--save", str(out),
+                                        "--ros-args", "-p", "flush_period_s:=0.05"], cwd=repo)
+        pub = start_publisher(procs, duration, DT, RATE, tmp_path / "go", string_elements=n_elements)
+        assert pub.wait(timeout=60) == 0, procs.log("fake_plant")
+        wait_for(lambda: "string/twist" in _entities(out) and _rows(out, "velocities/omega_b") >= len(res.t), 20,
+                 what="the string in the .rrd")
+        bridge.send_signal(signal.SIGINT)
+        assert bridge.wait(timeout=20) == 0, procs.log("bridge")
+        log = procs.log("bridge")
+    assert f"string {len(res.t)} states, 4 heat-map frames" in log, log
+    assert is_complete(out) and has_blueprint(out)
+    data = read_string(out)
+    t, twist = data["string/twist"]
+    np.testing.assert_array_equal(t, seconds_to_ns(res.t))
+    expected = np.array([string_nodes(res, i, n_elements)[0] for i in range(len(res.t))])
+    np.testing.assert_allclose(twist, expected - expected[:, :1], rtol=1e-6, atol=1e-5)
+    t, frames = data["string/velocity_heatmap"]
+    np.testing.assert_array_equal(t, np.arange(4) * 1_000_000_000)  # 0, 1, 2, 3 s of sim time
+    np.testing.assert_allclose(frames[-1][:, -1], string_nodes(res, len(res.t) - 1, n_elements)[1], rtol=2e-3,
+                               atol=2e-3)  # float16; the newest column is the last state
+
+
+def _entities(path) -> set[str]:
+    from drillstring_sim.io.rerun_log import read_string
+
+    try:
+        return set(read_string(path))
+    except Exception:  # file still being created
+        return set()
 
 
 def _stream(policy, clock, rate_hz: float, seconds: float) -> list[int]:
@@ -393,5 +454,6 @@ if __name__ == "__main__":
     ap.add_argument("--wait", type=float, default=20.0)
     ap.add_argument("--subscribers", type=int, default=1)
     ap.add_argument("--go", default=None)
+    ap.add_argument("--string", type=int, default=0, help="elements of a fake string to publish (0: none)")
     a = ap.parse_args()
-    sys.exit(publish(a.duration, a.dt, a.rate, a.wait, a.subscribers, a.go))
+    sys.exit(publish(a.duration, a.dt, a.rate, a.wait, a.subscribers, a.go, a.string))

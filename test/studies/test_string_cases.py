@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[2]
 def test_string_cases_load_with_the_papers_bit(name, length_m, n):
     case = load_case(name)
     s = case.string
-    assert s is not None and s.model == "string" and s.n_elements == n
+    assert s is not None and case.settings.model == "string" and s.n_elements == n
     assert s.pipe_length_m + s.bha_length_m == length_m
     assert (s.plant.W_ob, s.plant.R_b, s.plant.mu_sb, s.plant.mu_cb) == (97347.0, 0.155, 0.8, 0.5)
     m = discretize(s)
