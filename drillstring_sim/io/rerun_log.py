@@ -33,7 +33,8 @@ The whole string (``model: string`` only, from ``/drillstring/string/joint_state
     string/velocity_heatmap   Tensor (nodes, columns) of float16: ω of every node
                          [rad/s] over the last HEATMAP_WINDOW_S of sim time, one
                          frame per HEATMAP_PERIOD_S (row 0 = top drive, last row
-                         = bit; column j at t − window + (j + 1)·window/columns)
+                         = bit; column j at t − window + (j + 1)·window/columns;
+                         the columns before the first state are left out)
     string/twist         BarChart, one row per state: θ_i − θ_0 [rad] of every
                          node, abscissa = depth (node index, or [m] when known)
 
@@ -475,7 +476,9 @@ class StringLog:
     states' twist profiles θ_i − θ_0 to :data:`STRING_TWIST` (a bar chart against depth) and a
     heat-map frame to :data:`STRING_HEATMAP` at every multiple of ``period_s`` of sim time that
     a state reached: a (nodes, ``columns``) tensor of the speeds, column ``j`` the newest state
-    at or before ``t − window_s + (j + 1)·window_s/columns`` (NaN before the first state). The
+    at or before ``t − window_s + (j + 1)·window_s/columns``; the columns before the first
+    state are left out (the viewer would paint NaN in the top colour), so the first frames
+    of a run (or after a reset) are narrower. The
     colour range is the range of every speed seen so far, so colours keep their meaning from frame to
     frame.  ``depth_m``: node depths [m] (:attr:`~drillstring_sim.core.string_model.StringModel.z_m`)
     for the profile's x axis; without them the axis is the node index (0 = top drive).  A stamp
@@ -613,17 +616,22 @@ class StringLog:
         lo, hi = self._range
         if not lo < hi:
             lo, hi = (lo - 1.0, hi + 1.0) if np.isfinite(lo) else (0.0, 1.0)
-        data = self.frame_data(t_ns).astype(np.float16)
+        data = self.frame_data(t_ns)
+        empty = np.isnan(data).all(axis=0)
+        first = int(np.argmin(empty)) if not empty.all() else len(empty) - 1
+        data = data[:, first:].astype(np.float16)  # the window's start before the first state: left out
+        span_s = (self.columns - first) * self.window_ns / self.columns / 1e9
         rec.set_time(TIMELINE, duration=np.timedelta64(t_ns, "ns"))
         rec.log(STRING_HEATMAP, rr.Tensor(data, dim_names=["depth: node 0 (top drive) … N (bit)",
-                                                           f"sim time: t − {self.window_ns / 1e9:g} s … t"],
+                                                           f"sim time: t − {span_s:g} s … t"],
                                           value_range=[lo, hi]))
         self.frames += 1
 
 
 def read_string(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The string entities of a recording: ``string/twist`` → (sim_time [ns], (n, nodes) twist [rad]),
-    ``string/velocity_heatmap`` → (sim_time [ns], (n, nodes, columns) speeds [rad/s]), and, when logged,
+    ``string/velocity_heatmap`` → (sim_time [ns], list of n (nodes, columns) speeds [rad/s]: the
+    first frames of a run have fewer columns), and, when logged,
     ``string/twist:abscissa`` → (empty, depth axis).  Rows sorted by time."""
     import warnings
 
@@ -658,5 +666,6 @@ def read_string(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         t = np.concatenate([p[0] for p in pieces])
         vals = [v for p in pieces for v in p[1]]
         order = np.argsort(t, kind="stable")
-        out[path_] = (t[order], np.asarray(vals, dtype=float)[order])
+        out[path_] = (t[order], np.asarray(vals, dtype=float)[order] if path_ == STRING_TWIST
+                      else [vals[i] for i in order])
     return out

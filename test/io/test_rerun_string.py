@@ -68,12 +68,11 @@ def test_twist_profile_and_heat_map_frames_read_back(tmp_path):
     # heat map: a frame at every 0.5 s of sim time, (nodes, columns) over the last 1 s
     t, frames = data["string/velocity_heatmap"]
     np.testing.assert_array_equal(t, np.arange(8) * 500_000_000)  # 0 … 3.5 s (the last state is a multiple)
-    assert frames.shape == (8, N + 1, 10) and log.frames == 8
+    assert log.frames == 8 and [f.shape for f in frames] == [(N + 1, 1), (N + 1, 6)] + [(N + 1, 10)] * 6
     for tf, frame in zip(t, frames):
-        np.testing.assert_allclose(frame, expected_frame(tf, t_ns, omega, 1_000_000_000, 10), rtol=2e-3,
-                                   equal_nan=True)  # float16
-    assert np.isnan(frames[0][:, :-1]).all() and np.isnan(frames[1][:, :4]).all()  # nothing before t = 0
-    assert not np.isnan(frames[1][:, 4:]).any() and not np.isnan(frames[2:]).any()
+        want = expected_frame(tf, t_ns, omega, 1_000_000_000, 10)
+        np.testing.assert_allclose(frame, want[:, 10 - frame.shape[1]:], rtol=2e-3)  # float16
+        assert np.isnan(want[:, :10 - frame.shape[1]]).all()  # only the columns before t = 0 are left out
     # the bit's speed is the last row: the wave reaches it a quarter period before the top drive
     np.testing.assert_allclose(frames[-1][-1], expected_frame(t[-1], t_ns, omega, 1_000_000_000, 10)[-1],
                                rtol=2e-3)
@@ -111,7 +110,7 @@ def test_depths_in_metres_final_frame_and_malformed_states(tmp_path):
     assert data["string/twist:abscissa"][1][-1] == pytest.approx(3200.0)
     t, frames = data["string/velocity_heatmap"]
     np.testing.assert_array_equal(t, [0, 500_000_000, t_ns[-1]])  # the end of the run gets its own frame
-    assert log.frames == 3 and frames.shape == (3, N + 1, rerun_log.HEATMAP_COLUMNS)
+    assert log.frames == 3 and frames[-1].shape == (N + 1, 15)  # 0.73 s of the 10 s window: 15 columns
     names = interfaces.string_joint_names(N)
     assert not log.state(0, names[:-1], theta[0, :-1], omega[0, :-1])  # a node fewer than the depths
     assert not log.state(0, ["turntable", "bit"], [0.0, 1.0], [0.0, 1.0])  # not the string's joints
@@ -146,8 +145,7 @@ def test_a_reset_starts_a_new_window():
     assert [t for t, _ in frames] == [0, 1_000_000_000, 2_000_000_000, 0, int(t_ns[29])]
     after = frames[-1][1].as_component_batches()[0].as_arrow_array().to_pylist()[0]
     speeds = np.asarray(after["buffer"], dtype=float).reshape(after["shape"])
-    assert np.isnan(speeds[:, 0]).all()  # before the reset's first state: empty, not the old run
-    assert (speeds[:, -1] > 90).all()
+    assert speeds.shape == (4, 2) and (speeds > 90).all()  # the window since the reset only, not the old run
 
 
 def test_blueprint_adds_the_string_column_only_when_asked():
@@ -200,6 +198,7 @@ def test_to_rerun_converts_the_string_topic(tmp_path):
     np.testing.assert_array_equal(t, t_ns)
     np.testing.assert_allclose(twist, theta - theta[:, :1], rtol=1e-6, atol=1e-5)
     t, frames = data["string/velocity_heatmap"]
-    np.testing.assert_allclose(frames[-1], expected_frame(t[-1], t_ns, omega, 10_000_000_000, 200), rtol=2e-3,
-                               equal_nan=True)
+    want = expected_frame(t[-1], t_ns, omega, 10_000_000_000, 200)
+    assert frames[-1].shape == (N + 1, 41)  # 2 s of the 10 s window: the columns at 0, 0.05, … 2 s
+    np.testing.assert_allclose(frames[-1], want[:, -41:], rtol=2e-3)
     np.testing.assert_array_equal(rerun_log.read_rrd(out)["velocities/omega_b"][1], omega[:, -1])

@@ -226,6 +226,7 @@ def test_bridge_logs_the_whole_string(tmp_path):
     np.testing.assert_allclose(twist, expected - expected[:, :1], rtol=1e-6, atol=1e-5)
     t, frames = data["string/velocity_heatmap"]
     np.testing.assert_array_equal(t, np.arange(4) * 1_000_000_000)  # 0, 1, 2, 3 s of sim time
+    assert [f.shape[1] for f in frames] == [1, 21, 41, 61]  # the window since the first state
     np.testing.assert_allclose(frames[-1][:, -1], string_nodes(res, len(res.t) - 1, n_elements)[1], rtol=2e-3,
                                atol=2e-3)  # float16; the newest column is the last state
 
