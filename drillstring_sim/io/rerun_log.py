@@ -130,8 +130,7 @@ def string_views(depth_unit: str = "node index"):
 
     heat = rrb.TensorView(
         origin=STRING_HEATMAP,
-        name=f"Speed ω along the string [rad/s]: ↓ depth (node 0 = top drive … N = bit), "
-             f"→ sim time (last {HEATMAP_WINDOW_S:g} s)",
+        name="Speed ω along the string [rad/s] (dark = slowest, yellow = fastest so far)",
         slice_selection=rrb.TensorSliceSelection(width=rr_dim(1), height=rr_dim(0)),
         scalar_mapping=rrb.TensorScalarMapping(colormap="Viridis", mag_filter="Nearest"),
         view_fit="Fill")
