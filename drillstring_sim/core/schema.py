@@ -141,6 +141,7 @@ def _shown(value: Any) -> str:
 def help_lines(cls, width: int = 20, values=None) -> list[str]:
     """``  NAME  DEFAULT  TEXT`` per parameter (``values``: an instance whose values to show)."""
     shown = defaults(cls) if values is None else {n: getattr(values, n) for n in specs(cls)}
+    width = max(width, *(len(name) for name in specs(cls)))
     return [f"  {name:<{width}} {_shown(shown[name]):<10} {spec.text}" + ("" if spec.live else " (at start only)")
             for name, spec in specs(cls).items()]
 

@@ -35,6 +35,7 @@ from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant_settings import PlantSettings
 from drillstring_sim.core.schema import check_value, defaults, help_lines, param, specs
+from drillstring_sim.core.string_model import StringParameters
 from drillstring_sim.ros.node_args import check_user_args
 from drillstring_sim.ros.node_runtime import (default_localhost_discovery, init_ros, make_executor, set_priority,
                                               shutdown, stop_on_signals)
@@ -83,19 +84,24 @@ def _help() -> str:
         "usage: plant_node [--ros-args --params-file FILE.yaml -p NAME:=VALUE ...]",
         "",
         "The drill-string plant (node /drillstring/plant): integrates the 2-DOF torsional",
-        "stick-slip model once per control period and publishes its state (docs/interfaces.md).",
+        "stick-slip model of the paper (model:=lumped2) or an N-element string (model:=string)",
+        "once per control period and publishes its state (docs/interfaces.md).",
         "",
         "model parameters (paper Table 1):",
     ]
     lines += help_lines(PlantParameters)
     lines.append("drive and clock settings:")
     lines += help_lines(PlantSettings)
+    lines.append("string model (model:=string; the bit's friction from W_ob, R_b, mu_sb, ... above):")
+    lines += help_lines(StringParameters)
     lines.append("node parameters:")
     lines += help_lines(PlantNodeParameters)
     lines += [
         "",
         f"publishes  {ifc.JOINT_STATES} (sensor_msgs/JointState, joints turntable, bit), the Float64",
         f"           quantities under {ifc.NAMESPACE}/, {ifc.STUCK}, {ifc.CLOCK}, {ifc.DIAGNOSTICS} (1 Hz)",
+        f"           model string: {ifc.STRING_STATES} (every node's angle and speed, string_0 top drive",
+        "           ... string_N bit, at quantities_rate_hz)",
         f"subscribes {ifc.JOINT_COMMAND} (sensor_msgs/JointState: joint {ifc.COMMAND_JOINT}, effort [N·m] or",
         "           velocity [rad/s], header.stamp = the stamp of the state it answers),",
         f"           {ifc.TORQUE_CMD} [N·m], {ifc.VELOCITY_CMD} [rad/s] (std_msgs/Float64, unstamped)",

@@ -24,8 +24,8 @@ from std_srvs.srv import Trigger
 
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core.errors import ParameterError
-from drillstring_sim.core.integrator import advance, classify
-from drillstring_sim.core.model import outputs
+from drillstring_sim.core.plant import make_plant, string_of
+from drillstring_sim.core.string_model import StringParameters
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.ros.plant_loop import (DurationHistogram, LatestCommand, Lockstep, LoopStatistics, PacingSchedule,
                                         stamp_ns, time_to_ns)
@@ -62,8 +62,8 @@ class PlantNode(Node):
         super().__init__(ifc.PLANT_NODE, namespace=ifc.NAMESPACE)
         self._declare()
         self._read_start_parameters()  # raises ParameterError
-        self.state = classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.settings.drive_mode,
-                              self.settings.open_loop_command)
+        self.plant = make_plant(self.params, self.settings, self.string)
+        self.state = self.plant.initial_state(self.settings.open_loop_command)
         self.k = 0  # steps since the time base
         self.t_base = 0.0
         self.t = 0.0
@@ -114,6 +114,11 @@ class PlantNode(Node):
         self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
         self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
         self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, RELIABLE)
+        self.pub_string = None  # the whole string, every node (model "string" only)
+        if self.settings.model == "string":
+            self.pub_string = self.create_publisher(JointState, ifc.STRING_STATES, streams)
+            self.msg_string = JointState()
+            self.msg_string.name = ifc.string_joint_names(self.plant.n_nodes - 1)
         self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
                                  COMMANDS)
         self.create_subscription(Float64, ifc.VELOCITY_CMD,
@@ -142,12 +147,14 @@ class PlantNode(Node):
         declare(self, specs(PlantParameters), defaults(PlantParameters), labels=True)
         declare(self, specs(PlantSettings), defaults(PlantSettings))
         declare(self, NODE_PARAMETERS, defaults(PlantNodeParameters))
-        log_rejections(self, {**specs(PlantParameters), **specs(PlantSettings), **NODE_PARAMETERS}, labels=True)
+        declare(self, specs(StringParameters), defaults(StringParameters), labels=True)
+        log_rejections(self, {**specs(PlantParameters), **specs(PlantSettings), **NODE_PARAMETERS,
+                              **specs(StringParameters)}, labels=True)
 
     def _read_start_parameters(self) -> None:
         overrides = getattr(self, "_parameter_overrides", {})
-        known = set(PlantParameters.names()) | set(PlantSettings.names()) | set(NODE_PARAMETERS) | {
-            "use_sim_time", "start_type_description_service"}
+        known = set(PlantParameters.names()) | set(PlantSettings.names()) | set(NODE_PARAMETERS) | set(
+            StringParameters.names()) | {"use_sim_time", "start_type_description_service"}
         unknown = sorted(set(overrides) - known)
         if unknown:
             raise ParameterError(f"unknown parameter {unknown[0]!r} for {ifc.NAMESPACE}/{ifc.PLANT_NODE} "
@@ -155,6 +162,8 @@ class PlantNode(Node):
         values = {n: self.get_parameter(n).value for n in (*PlantParameters.names(), *PlantSettings.names())}
         self.params = PlantParameters.from_mapping({n: values[n] for n in PlantParameters.names()})
         self.settings = PlantSettings.from_mapping({n: values[n] for n in PlantSettings.names()})
+        geometry = {n: overrides[n].value for n in StringParameters.names() if n in overrides}
+        self.string = string_of(self.params, self.settings, geometry)
         node_values = {n: self.get_parameter(n).value for n in NODE_PARAMETERS}
         self._apply_node_parameters(node_values, self.settings)
 
@@ -193,6 +202,10 @@ class PlantNode(Node):
             self.t_base, self.k = self.t, 0
         if settings.drive_mode != self.settings.drive_mode:
             self.latest.clear()
+        if (params, settings.drive_mode, settings.max_step_s) != (
+                self.params, self.settings.drive_mode, self.settings.max_step_s):
+            self.plant = make_plant(params, settings, self.string)
+            self.state = self.plant.carry(self.state)
         self.params, self.settings = params, settings
         self.pacing.set_rate(settings.period_s, settings.real_time_factor)
         self._decimation(settings)
@@ -296,8 +309,7 @@ class PlantNode(Node):
 
     # -- services ---------------------------------------------------------
     def _srv_reset(self, request, response):
-        self.state = classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.settings.drive_mode,
-                              self.settings.open_loop_command)
+        self.state = self.plant.initial_state(self.settings.open_loop_command)
         self.k, self.t_base, self.t = 0, 0.0, 0.0
         self.u = self.settings.open_loop_command
         self.fault = None
@@ -348,9 +360,7 @@ class PlantNode(Node):
 
     # -- publishing ---------------------------------------------------------
     def publish_state(self) -> None:
-        s = self.settings
-        st = self.state
-        y = outputs(self.t, st.x, st.stuck, st.direction, self.u, self.params, s.drive_mode)
+        y = self.plant.outputs(self.state, self.u)
         m = self.msg_joints
         _stamp(m.header.stamp, self.t)
         m.position = [y.theta_r, y.theta_b]
@@ -373,6 +383,12 @@ class PlantNode(Node):
                 publish(pub, f)
             self.msg_bool.data = bool(y.stuck)
             publish(self.pub_stuck, self.msg_bool)
+            if self.pub_string is not None:
+                theta, omega = self.plant.nodes(self.state)
+                ms = self.msg_string
+                ms.header.stamp = m.header.stamp
+                ms.position, ms.velocity = theta.tolist(), omega.tolist()
+                publish(self.pub_string, ms)
 
     def _publish(self, pub, m, copy: bool = False) -> None:
         """Publish on a stream; a full keep-all history (a subscriber far behind) is waited out, never lost."""
@@ -418,13 +434,16 @@ class PlantNode(Node):
                 self.commands_stale += 1
         t_new = self.t_base + (self.k + 1) * s.period_s
         try:
-            new, _events = advance(self.state, u, s.period_s, self.params, s.drive_mode, s.max_step_s)
-            bad = None if _finite(new.x) else f"theta_r, omega_r, theta_b, omega_b = {new.x}"
+            new, _events = self.plant.advance(self.state, u, s.period_s)
+            top_and_bit = self.plant.top_and_bit(new)
+            bad = None if _finite(top_and_bit) and _finite(self.plant.nodes(new)[1]) else \
+                f"theta_r, omega_r, theta_b, omega_b = {top_and_bit}"
         except ArithmeticError as exc:  # overflow inside the step, or an event storm
             bad = f"{type(exc).__name__}: {exc}"
         if bad is not None:
             self.fault = (f"state became non-finite at t={t_new:.6f} s ({bad}); last finite state at "
-                          f"t={self.t:.6f} s: theta_r, omega_r, theta_b, omega_b = {self.state.x}, input "
+                          f"t={self.t:.6f} s: theta_r, omega_r, theta_b, omega_b = "
+                          f"{self.plant.top_and_bit(self.state)}, input "
                           f"{u!r}; integration stopped (call ~/reset)")
             self.get_logger().error(self.fault)
             self.publish_diagnostics()
@@ -543,10 +562,10 @@ class PlantNode(Node):
             "window_resends": str(window["resends"]),
             "ack_wait_s": f"{self.loop_stats.total['ack_wait_s']:.3f}",
             "finished": str(bool(self.paused and self.pause_at_s and self.t >= self.pause_at_s - 1e-9)).lower(),
-            "theta_r_rad": repr(self.state.x[0]),
-            "omega_r_rad_s": repr(self.state.x[1]),
-            "theta_b_rad": repr(self.state.x[2]),
-            "omega_b_rad_s": repr(self.state.x[3]),
+            **dict(zip(("theta_r_rad", "omega_r_rad_s", "theta_b_rad", "omega_b_rad_s"),
+                       map(repr, self.plant.top_and_bit(self.state)))),
+            "model": s.model,
+            "n_elements": str(self.plant.n_nodes - 1),
         }
 
     def _diagnostic_level(self, waiting: float, resend_warning: str | None) -> tuple[int, str]:
@@ -583,7 +602,8 @@ class PlantNode(Node):
         return all(self.count_subscribers(t) >= 1 + need for t in self._command_topics() if self.count_publishers(t))
 
     def _streams(self) -> list:
-        return [self.pub_joints, self.pub_stuck, self.pub_clock, *self.pub_quantities.values()]
+        string = [self.pub_string] if self.pub_string is not None else []
+        return [self.pub_joints, self.pub_stuck, self.pub_clock, *self.pub_quantities.values(), *string]
 
     def _lockstep_wait(self, now: float, spin) -> bool:
         """Lockstep with a controller: True when the waiting state has its answer; else wait a little,

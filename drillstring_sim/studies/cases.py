@@ -30,8 +30,8 @@ from drillstring_sim.core.errors import ConfigError, ParameterError
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant_settings import PlantSettings
 from drillstring_sim.core.schema import check, param, specs
+from drillstring_sim.core.plant import string_of
 from drillstring_sim.core.string_model import StringParameters
-from drillstring_sim.core.validation import invalid
 
 NAMESPACE = "/drillstring"
 PLANT, PID_SECTION, RUN = "plant", "pid", "run"
@@ -260,19 +260,6 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
     return Case(name=name, path=path, plant=plant, settings=settings, pid=pid, controller=r.controller,
                 string=string, duration_s=r.duration_s, description=r.description, sections=sections)
 
-
-def string_of(plant: PlantParameters, settings: PlantSettings, values: dict[str, Any]) -> StringParameters | None:
-    """The string of a plant section (``model: string`` and its geometry), or None for the 2-DOF model.
-
-    Geometry given to the 2-DOF model would be ignored, so it is an error that names it.
-    """
-    if settings.model == "lumped2":
-        if values:
-            name = sorted(values)[0]
-            raise invalid(name, values[name], "is a parameter of the string model: set model: string "
-                          "(the 2-DOF model of the paper takes J_r, J_b, k, c)", "model")
-        return None
-    return StringParameters.from_mapping(values, base=StringParameters(plant=plant))
 
 
 def load_case(case: str | os.PathLike, overrides: dict[str, dict[str, Any]] | None = None) -> Case:

@@ -1,0 +1,105 @@
+"""One stepping interface over both plant models, for loops that advance a plant period by period.
+
+:func:`make_plant` gives the paper's 2-DOF model (:class:`LumpedPlant`, the
+integrator of :mod:`drillstring_sim.core.integrator`) or the N-element string
+(:class:`StringPlant`, :mod:`drillstring_sim.core.string_integrator`) behind
+the same methods.  The plant node uses them, so ``joint_states`` is the same
+``[turntable, bit]`` for both: the string's top drive is the turntable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drillstring_sim.core.integrator import advance, classify
+from drillstring_sim.core.model import PlantOutputs, outputs
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.plant_settings import PlantSettings
+from drillstring_sim.core.string_integrator import StringStepper
+from drillstring_sim.core.string_model import StringParameters, discretize
+from drillstring_sim.core.validation import invalid
+
+
+class LumpedPlant:
+    """The paper's 2-DOF model (eq. 1) of ``params``."""
+
+    n_nodes = 2
+
+    def __init__(self, params: PlantParameters, drive_mode: str, max_step_s: float) -> None:
+        self.params, self.drive_mode, self.max_step_s = params, drive_mode, max_step_s
+
+    def initial_state(self, u: float = 0.0):
+        return classify(0.0, (0.0, 0.0, 0.0, 0.0), self.params, self.drive_mode, u)
+
+    def advance(self, state, u: float, dt: float):
+        """``(state after dt under the held input u, phase events)``."""
+        return advance(state, u, dt, self.params, self.drive_mode, self.max_step_s)
+
+    def outputs(self, state, u: float) -> PlantOutputs:
+        return outputs(state.t, state.x, state.stuck, state.direction, u, self.params, self.drive_mode)
+
+    def top_and_bit(self, state) -> tuple[float, float, float, float]:
+        """θ_r, ω_r, θ_b, ω_b [rad, rad/s]."""
+        return tuple(float(v) for v in state.x)
+
+    def nodes(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """Every node's angle [rad] and speed [rad/s], top first: here the turntable and the bit."""
+        tr, wr, tb, wb = state.x
+        return np.array([tr, tb]), np.array([wr, wb])
+
+    def carry(self, state):
+        """``state`` as the initial state of this plant (after a parameter change): unchanged."""
+        return state
+
+
+class StringPlant:
+    """The N-element string of ``string`` (its bit friction from ``params``)."""
+
+    def __init__(self, string: StringParameters, params: PlantParameters, drive_mode: str,
+                 max_step_s: float) -> None:
+        self.string = string.replace(**params.as_dict())  # the bit's friction of the plant parameters
+        self.model = discretize(self.string)
+        self.stepper = StringStepper(self.model, drive_mode, max_step_s)
+        self.n_nodes = self.model.n_nodes
+
+    def initial_state(self, u: float = 0.0):
+        return self.stepper.initial_state(u=u)
+
+    def advance(self, state, u: float, dt: float):
+        return self.stepper.advance(state, u, dt)
+
+    def outputs(self, state, u: float) -> PlantOutputs:
+        return self.stepper.outputs(state, u)
+
+    def top_and_bit(self, state) -> tuple[float, float, float, float]:
+        return float(state.theta[0]), float(state.omega[0]), float(state.theta[-1]), float(state.omega[-1])
+
+    def nodes(self, state) -> tuple[np.ndarray, np.ndarray]:
+        return state.theta, state.omega
+
+    def carry(self, state):
+        """``state`` re-classified for this plant's friction law (stuck or slipping) after a parameter change."""
+        return self.stepper.initial_state(state.theta, state.omega, t=state.t)
+
+
+def string_of(plant: PlantParameters, settings: PlantSettings, values: dict) -> StringParameters | None:
+    """The string of a plant section (``model: string`` and its geometry), or None for the 2-DOF model.
+
+    Geometry given to the 2-DOF model would be ignored, so it is an error that names it.
+    """
+    if settings.model == "lumped2":
+        if values:
+            name = sorted(values)[0]
+            raise invalid(name, values[name], "is a parameter of the string model: set model: string "
+                          "(the 2-DOF model of the paper takes J_r, J_b, k, c)", "model")
+        return None
+    return StringParameters.from_mapping(values, base=StringParameters(plant=plant))
+
+
+def make_plant(params: PlantParameters, settings: PlantSettings, string: StringParameters | None = None):
+    """The plant of ``settings.model``: :class:`LumpedPlant` or :class:`StringPlant` (``string`` required)."""
+    if settings.model == "string":
+        if string is None:
+            string = StringParameters(plant=params)
+        return StringPlant(string, params, settings.drive_mode, settings.max_step_s)
+    return LumpedPlant(params, settings.drive_mode, settings.max_step_s)
