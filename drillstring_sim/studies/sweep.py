@@ -4,12 +4,16 @@ A sweep is a case (``fig12``, a YAML file) plus one or more grid axes over
 any parameter the case knows: plant parameters (``mu_sb``, ``W_ob``,
 ``J_r``), plant settings (``velocity_rad_s``), controller gains
 (``K_p``, ``softspeed.K_i``, ``ztorque.impedance_nm_s_rad``).  Every grid
-point is one run; the runs go through
+point is one run.  Runs of the paper's 2-DOF model go through
 :func:`drillstring_sim.core.batch.simulate_batch` in chunks of up to
-``CHUNK_RUNS`` runs (numpy over runs), the chunks in parallel on local
-processes (``--workers``) or on a Dask distributed cluster (``--cluster``).
-A run's result does not depend on the chunk or machine it ran on, so local
-and cluster sweeps give identical numbers.
+``CHUNK_RUNS`` runs (numpy over runs); runs of the N-element string
+(``model: string``) go through
+:func:`drillstring_sim.core.string_integrator.simulate_string` one run per
+chunk.  The chunks run in parallel on local processes (``--workers``) or on
+a Dask distributed cluster (``--cluster``).  A run's result does not depend
+on the chunk or machine it ran on, so local and cluster sweeps give
+identical numbers (string runs: on the same numpy/BLAS build and BLAS
+thread count, see ``docs/sweeps.md``).
 
 Presets reproduce the paper's studies as maps: ``fig10`` (K_i × K_p),
 ``fig11`` (K_d × K_p), ``table2`` (μ_sb × μ_cb, 5 rad/s velocity drive),
@@ -30,14 +34,26 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+if "numpy" not in sys.modules:
+    # One BLAS thread, as `drillstring simulate` and the nodes: the string's small matrix products
+    # gain nothing from threads, which would only compete with the worker processes for the cores;
+    # and a string run's rounding (hence its chaotic stick-slip trajectory) depends on the count.
+    for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_name, "1")
+
 import numpy as np
 import yaml
 
-from drillstring_pid.registry import REGISTRY, case_gains, make_batch
+from drillstring_pid.registry import REGISTRY, case_gains, make, make_batch
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
-from drillstring_sim.core.batch import simulate_batch
+from drillstring_sim.core.batch import METRICS, simulate_batch
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
-from drillstring_sim.studies.cases import build_case, case_names, parse_set, read_sections, resolve_path
+from drillstring_sim.core.metrics import summarize
+from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.plant_settings import PlantSettings
+from drillstring_sim.core.string_integrator import simulate_string
+from drillstring_sim.core.string_model import StringParameters, discretize
+from drillstring_sim.studies.cases import PLANT, build_case, case_names, parse_set, read_sections, resolve_path
 
 CHUNK_RUNS = 2500
 #: Metrics drawn as heat maps (the severity of stick-slip).
@@ -160,7 +176,32 @@ def build_points(case_name: str, axes: list[Axis], sets: list[str], controller: 
         except DrillstringError as exc:
             point.error = str(exc)
         points.append(point)
+    _check_model_axes(axes, points)
     return points
+
+
+#: Plant-section names only the N-element string uses, and the 2-DOF parameters it does not use
+#: (its top drive, damping and stiffness come from J_td, the damping parameters and the geometry).
+STRING_ONLY = tuple(n for n in StringParameters.names() if n not in PlantParameters.names())
+LUMPED_ONLY = ("J_r", "J_b", "k", "c", "c_r", "c_b")
+
+
+def _check_model_axes(axes: list[Axis], points: list[Point]) -> None:
+    """An axis the model of every point ignores or rejects is an error, not a grid of invalid or equal runs."""
+    valid = [p.case for p in points if p.case is not None]
+    for axis in axes:
+        if axis.section != PLANT:
+            continue
+        if axis.key in STRING_ONLY and not any(c.string is not None for c in valid):
+            # the case's own error (the first point that got as far as the string parameters)
+            reason = next((p.error for p in points if p.error and "parameter of the string model" in p.error), None)
+            if reason is not None:
+                raise ParameterError(reason)
+        if axis.key in LUMPED_ONLY and valid and all(c.string is not None for c in valid):
+            raise ParameterError(
+                f"--grid {axis.name}: the string model (model: string) does not use {axis.key}: its top drive, "
+                "damping and stiffness are J_td, top_damping_nm_s_rad, bit_damping_nm_s_rad and the geometry "
+                "(pipe_length_m, pipe_od_m, ...)")
 
 
 def _group_key(case):
@@ -169,11 +210,19 @@ def _group_key(case):
 
 
 def make_chunks(points: list[Point], workers: int, chunk_runs: int = CHUNK_RUNS) -> list[list[Point]]:
-    """Valid points grouped by (drive mode, rate, sub-step, duration), split into balanced chunks."""
+    """Valid points grouped by (drive mode, rate, sub-step, duration), split into balanced chunks.
+
+    A point of the N-element string is a chunk of its own (after the 2-DOF chunks): the
+    string runs one run at a time.
+    """
     groups: dict = {}
+    strings = []
     for p in points:
         if p.case is not None:
-            groups.setdefault(_group_key(p.case), []).append(p)
+            if p.case.string is not None:
+                strings.append([p])
+            else:
+                groups.setdefault(_group_key(p.case), []).append(p)
     chunks = []
     for members in groups.values():
         n_chunks = max(1, workers * math.ceil(len(members) / (workers * chunk_runs)))
@@ -181,7 +230,7 @@ def make_chunks(points: list[Point], workers: int, chunk_runs: int = CHUNK_RUNS)
         for part in np.array_split(np.arange(len(members)), n_chunks):
             if part.size:
                 chunks.append([members[i] for i in part])
-    return chunks
+    return chunks + strings
 
 
 def run_batch(cases, controller: str = "none", duration_s: float | None = None, gains_list=None,
@@ -196,13 +245,65 @@ def run_batch(cases, controller: str = "none", duration_s: float | None = None, 
                           [g.setpoint_rad_s for g in gains_list] if closed else None, progress, progress_every)
 
 
+def run_string(case, controller: str = "none", duration_s: float | None = None, gains=None) -> dict:
+    """One run of the N-element string of ``case``: the metrics of :func:`run_batch`, as floats.
+
+    ``controller`` as in :func:`run_batch` (``gains``: its gains for this case).  The
+    metrics are :func:`~drillstring_sim.core.metrics.summarize` of the run (that of
+    ``drillstring simulate``) against the same target as the batch (the controller's
+    setpoint; the drive speed of a velocity-driven open loop), plus the motor torque,
+    energy and event count the batch counts the same way.  A run whose state becomes
+    non-finite is ``failed`` with undefined metrics.
+    """
+    s = case.settings
+    duration = case.duration_s if duration_s is None else duration_s
+    closed = controller != "none"
+    nan = {key: math.nan for key in METRICS}
+    try:
+        r = simulate_string(discretize(case.string), duration, drive_mode=s.drive_mode, command=s.open_loop_command,
+                            controller=make(controller, gains) if closed else None, dt=s.period_s,
+                            max_step=s.max_step_s, state_every=0)
+    except FloatingPointError:
+        return {**nan, "failed": True}
+    if closed:
+        target = gains.setpoint_rad_s
+    else:
+        target = s.open_loop_command if s.drive_mode == "velocity" else None
+    m = summarize(r.t, r.omega_r, r.omega_b, r.theta_br, r.omega_br, r.stuck, setpoint_rad_s=target)
+    T_m, dtheta = r.T_m, np.diff(r.theta_r)
+    if s.drive_mode == "torque":  # T_m of sample i is the command held over (i-1, i]
+        energy = float(np.sum(T_m[1:] * dtheta))
+    else:  # the holding torque varies: trapezoidal rule
+        energy = float(np.sum(0.5 * (T_m[1:] + T_m[:-1]) * dtheta))
+    m.update(peak_torque_nm=float(np.max(np.abs(T_m))), rms_torque_nm=float(np.sqrt(np.mean(T_m * T_m))),
+             energy_j=energy, events=float(len(r.events)))
+    out = {key: math.nan if m.get(key) is None else float(m[key]) for key in METRICS}
+    out["failed"] = False
+    return out
+
+
+def run_strings(cases, controller, gains_list, duration_s=None, progress=None) -> dict:
+    """:func:`run_string` of each case in turn, as the arrays :func:`run_batch` returns."""
+    rows = []
+    for j, case in enumerate(cases):
+        rows.append(run_string(case, controller, duration_s, gains_list[j] if controller != "none" else None))
+        if progress is not None:
+            progress((j + 1) / len(cases))
+    out = {key: np.array([row[key] for row in rows], dtype=float) for key in METRICS}
+    out["failed"] = np.array([row["failed"] for row in rows], dtype=bool)
+    return out
+
+
 def run_chunk(cases, controller, gains_list, duration_s=None, progress_queue=None, chunk_id=0):
-    """Unit of work for a process or Dask worker: one batch, metrics as plain arrays."""
+    """Unit of work for a process or Dask worker: one batch (or string runs), metrics as plain arrays."""
     def cb(fraction):
         progress_queue.put((chunk_id, fraction))
 
-    return run_batch(cases, controller, duration_s, gains_list if controller != "none" else None,
-                     progress=cb if progress_queue is not None else None)
+    gains = gains_list if controller != "none" else None
+    progress = cb if progress_queue is not None else None
+    if cases[0].string is not None:
+        return run_strings(cases, controller, gains, duration_s, progress)
+    return run_batch(cases, controller, duration_s, gains, progress=progress)
 
 
 def _payload(chunk, controller):
@@ -257,6 +358,7 @@ def run_points(points: list[Point], controller: str, *, workers: int = 1, cluste
                 cases, ctrl, gains = _payload(chunk, controller)
                 store(chunk, run_chunk(cases, ctrl, gains, duration_s,
                                        _DirectQueue(bar) if progress else None, i))
+                bar.update(i, 1.0)
         else:
             _run_processes(chunks, controller, workers, bar, store, duration_s, progress)
     finally:
@@ -279,8 +381,9 @@ def _run_processes(chunks, controller, workers, bar, store, duration_s, progress
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     manager = ctx.Manager() if progress else None
     q = manager.Queue() if manager else None
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with pool:
             futures = {pool.submit(run_chunk, *_payload(chunk, controller), duration_s, q, i): i
                        for i, chunk in enumerate(chunks)}
             pending = set(futures)
@@ -296,6 +399,11 @@ def _run_processes(chunks, controller, workers, bar, store, duration_s, progress
                     i = futures[f]
                     store(chunks[i], f.result())
                     bar.update(i, 1.0)
+    except BaseException:
+        # Ctrl-C or an error: drop the chunks not started (a string sweep queues one per run)
+        # instead of waiting for them; the finished ones are stored already
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
     finally:
         if manager is not None:
             manager.shutdown()
@@ -325,6 +433,9 @@ def _run_dask(chunks, controller, address, bar, store, duration_s):
                 pending.discard(future)
             if not done:
                 time.sleep(0.05)
+    except BaseException:
+        client.cancel(list(futures))  # Ctrl-C or an error: the cluster drops what is left
+        raise
     finally:
         client.close()
 
