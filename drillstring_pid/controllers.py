@@ -32,6 +32,7 @@ of closed loops at once.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields, replace
 from types import SimpleNamespace
@@ -41,6 +42,7 @@ import numpy as np
 from drillstring_pid.pid import ANTI_WINDUP_MODES
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.schema import check, param, redefault
+from drillstring_sim.core.string_model import StringParameters, discretize, natural_frequencies_hz, polar_moment_m4
 from drillstring_sim.core.validation import reject_unknown, require_below
 
 _TABLE1 = PlantParameters()
@@ -94,6 +96,66 @@ def ztorque_tuning(p: PlantParameters = _TABLE1) -> dict[str, float]:
     out.update(impedance_nm_s_rad=string_impedance(p), J_r_kgm2=p.J_r,
                band_low_hz=f_b / 4.0, band_high_hz=4.0 * f_b)
     return out
+
+
+# -- tuning rules from the geometry of an N-element string (StringParameters) -------------
+#: Stiff loop on a string: bandwidth this many times the first mode (Table 1's 1 Hz is 5.9 × 0.169 Hz).
+STIFF_BANDWIDTH_RATIO = 6.0
+
+
+def pipe_impedance(s: StringParameters) -> float:
+    """Characteristic impedance of the drill pipe, ζ = J_p·√(G·ρ) [N·m·s/rad].
+
+    ``J_p = π/32·(OD⁴ − ID⁴)`` of the pipe (not the BHA): the top drive sees the
+    pipe, and a torsional wave arriving on it is absorbed by a damper of this
+    value.
+    """
+    return polar_moment_m4(s.pipe_od_m, s.pipe_id_m) * math.sqrt(s.G_pa * s.rho_kg_m3)
+
+
+@functools.lru_cache(maxsize=64)
+def first_mode_rad_s(s: StringParameters) -> float:
+    """The string's first natural angular frequency with the top fixed and the bit free [rad/s].
+
+    ``2π·natural_frequencies_hz(discretize(s), top="fixed")[0]``, on the
+    string's own elements.  Top fixed because a stiff top drive (the usual
+    speed loop) holds the top at its speed: stick-slip under it develops at
+    about this frequency (docs/string-model.md §4: 1.13 first-mode periods).
+    """
+    return 2.0 * math.pi * float(natural_frequencies_hz(discretize(s), top="fixed", count=1)[0])
+
+
+def string_stiff_pi_tuning(s: StringParameters, *, ratio: float = STIFF_BANDWIDTH_RATIO) -> dict[str, float]:
+    """Stiff PI on the top drive: ``K_p = J_td·ω_c``, ``K_i = K_p·ω_c/4``, ω_c = ratio·ω_s (first mode)."""
+    wc = ratio * first_mode_rad_s(s)
+    kp = s.J_td * wc
+    return {"K_p": kp, "K_i": kp * wc / 4.0}
+
+
+def string_softspeed_tuning(s: StringParameters, *, impedance_factor: float = 1.0) -> dict[str, float]:
+    """SoftSpeed on a string: ``K_p = ζ`` (pipe impedance), ``K_i = J_td·ω_s²`` (ω_s the first mode)."""
+    w = first_mode_rad_s(s)
+    return {"K_p": impedance_factor * pipe_impedance(s), "K_i": s.J_td * w * w}
+
+
+def string_ztorque_tuning(s: StringParameters) -> dict[str, float]:
+    """Z-Torque on a string: stiff inner loop, ζ of the pipe, J_r = J_td, band f_s/4 … 4·f_s (f_s first mode)."""
+    f_s = first_mode_rad_s(s) / (2.0 * math.pi)
+    out = string_stiff_pi_tuning(s)
+    out.update(impedance_nm_s_rad=pipe_impedance(s), J_r_kgm2=s.J_td, band_low_hz=f_s / 4.0,
+               band_high_hz=4.0 * f_s)
+    return out
+
+
+#: controller name → its tuning rule on a string's geometry (the paper's PID has none: it keeps its gains)
+STRING_TUNING = {"stiff-pi": string_stiff_pi_tuning, "softspeed": string_softspeed_tuning,
+                 "ztorque": string_ztorque_tuning}
+
+
+def string_tuning(name: str, s: StringParameters) -> dict[str, float]:
+    """Default gains of controller ``name`` for the string ``s`` ({} for ``pid``: the paper's gains stay)."""
+    rule = STRING_TUNING.get(name)
+    return {} if rule is None else rule(s)
 
 
 _SOFT = softspeed_tuning()

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from drillstring_pid.controllers import (BatchPID, SoftSpeed, SoftSpeedGains, SpeedPIGains, StiffPI, ZTorque,
-                                         ZTorqueGains)
+                                         ZTorqueGains, string_tuning)
 from drillstring_pid.pid import PID, PIDGains
 from drillstring_sim.core.errors import ParameterError
 
@@ -87,15 +87,19 @@ def case_gains(case, name: str):
     """Gains of controller ``name`` for a case (``.section(NAME)``, ``.pid``).
 
     ``pid`` is the case's ``/drillstring/pid`` section.  The others start from
-    their Table 1 tuning, take the case's setpoint (``pid.setpoint_rad_s``,
-    so every controller chases the same speed) and then their own section
-    (``/drillstring/softspeed`` ...), where a case or
+    their Table 1 tuning or, on a string case (``case.string`` not None), from
+    the string's geometry (:func:`~drillstring_pid.controllers.string_tuning`:
+    the pipe's impedance and the first mode), take the case's setpoint
+    (``pid.setpoint_rad_s``, so every controller chases the same speed) and
+    then their own section (``/drillstring/softspeed`` ...), where a case or
     ``--set softspeed.K_p=...`` may give any of their parameters.
     """
     c = entry(name)
     if name == REFERENCE:
         return case.pid
-    values = {"setpoint_rad_s": case.pid.setpoint_rad_s}
+    string = getattr(case, "string", None)
+    values = dict(string_tuning(name, string)) if string is not None else {}
+    values["setpoint_rad_s"] = case.pid.setpoint_rad_s
     values.update({k: v for k, v in case.section(c.section).items() if k != "use_sim_time"})
     try:
         return c.gains.from_mapping(values)

@@ -126,11 +126,19 @@ def trace_metrics(tr: Trace, setpoint: float | None, drive_mode: str = "torque")
 
 
 def offline_trace(case, name: str, duration: float) -> Trace:
+    """Controller ``name`` on the case's model (the 2-DOF core or the N-element string), no ROS."""
     from drillstring_sim.core.simulation import simulate
+    from drillstring_sim.core.string_integrator import simulate_string
+    from drillstring_sim.core.string_model import discretize
 
     s = case.settings
-    r = simulate(case.plant, duration, drive_mode=s.drive_mode, controller=make(name, case_gains(case, name)),
-                 dt=s.period_s, max_step=s.max_step_s)
+    run = dict(drive_mode=s.drive_mode, controller=make(name, case_gains(case, name)), dt=s.period_s,
+               max_step=s.max_step_s)
+    if case.string is not None:
+        # the plant node's string: the case's geometry with the bit friction of its plant parameters
+        r = simulate_string(discretize(case.string.replace(**case.plant.as_dict())), duration, **run)
+    else:
+        r = simulate(case.plant, duration, **run)
     return Trace(r.t, r.theta_r, r.omega_r, r.theta_b, r.omega_b, r.T_m)
 
 
