@@ -381,13 +381,20 @@ def _run_processes(chunks, controller, workers, bar, store, duration_s, progress
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     manager = ctx.Manager() if progress else None
     q = manager.Queue() if manager else None
+    # At most one chunk per worker is handed out at a time: on Ctrl-C nothing is queued
+    # behind the running chunks (a string sweep has one chunk per run), so the sweep stops
+    # once they end; the finished chunks are stored already.
+    waiting = list(enumerate(chunks))[::-1]
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     try:
         with pool:
-            futures = {pool.submit(run_chunk, *_payload(chunk, controller), duration_s, q, i): i
-                       for i, chunk in enumerate(chunks)}
-            pending = set(futures)
-            while pending:
+            futures, pending = {}, set()
+            while waiting or pending:
+                while waiting and len(pending) < workers:
+                    i, chunk = waiting.pop()
+                    f = pool.submit(run_chunk, *_payload(chunk, controller), duration_s, q, i)
+                    futures[f] = i
+                    pending.add(f)
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 if q is not None:
                     while True:
@@ -399,11 +406,6 @@ def _run_processes(chunks, controller, workers, bar, store, duration_s, progress
                     i = futures[f]
                     store(chunks[i], f.result())
                     bar.update(i, 1.0)
-    except BaseException:
-        # Ctrl-C or an error: drop the chunks not started (a string sweep queues one per run)
-        # instead of waiting for them; the finished ones are stored already
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
     finally:
         if manager is not None:
             manager.shutdown()
