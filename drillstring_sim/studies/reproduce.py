@@ -22,12 +22,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+if "numpy" not in sys.modules:
+    # One BLAS thread, as `drillstring simulate`, `sweep` and the nodes: the string runs' small matrix
+    # products gain nothing from threads, and their chattering bit makes the trajectory depend on the
+    # rounding, hence on the thread count.
+    for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_name, "1")
+
 import numpy as np
 
+from drillstring_pid.controllers import first_mode_rad_s, pipe_impedance
 from drillstring_sim.core import metrics
 from drillstring_sim.studies.cases import load_case, parse_set
 from drillstring_sim.cli.args import ArgumentParser, output_dir
@@ -355,6 +365,234 @@ def gamma_sensitivity(runs: Runs) -> list[dict]:
     return rows
 
 
+# -- controllers on the N-element string ----------------------------------------------------
+
+#: The string cases of the controller study (each at its own N and duration) and the controllers.
+STRING_CASES = ("ndof-long", "ndof-short")
+STRING_CONTROLLERS = ("stiff-pi", "softspeed", "ztorque", "pid")
+#: A stick phase at least this many first-mode periods long belongs to the low-frequency stick-slip cycle;
+#: the light bit node's chatter makes stick phases of a few ms to ~0.1 s (docs/string-model.md §4).
+LONG_STICK_PERIODS = 0.1
+#: Long stick phases starting within this many first-mode periods of each other are one cycle.
+CYCLE_MERGE_PERIODS = 0.5
+#: Transient left out of the period measurements: this many first-mode periods after the first breakaway.
+SETTLE_PERIODS = 2.0
+#: Upper edge of the band searched for the surface torque's dominant frequency [Hz].
+TORQUE_BAND_HZ = 1.0
+
+
+def string_run(runs: Runs, name: str, controller: str):
+    """(case, result) of string case ``name`` with ``controller``, at the case's own N and duration."""
+    return runs.get(name, f"controller={controller}")
+
+
+def first_mode_period_s(case) -> float:
+    """2π/ω_1: the period of the string's first mode, top fixed, bit free [s]."""
+    return 2.0 * math.pi / first_mode_rad_s(case.string)
+
+
+def long_stick_cycles(t, stuck, min_stick_s: float, merge_s: float, t_from: float) -> list[float]:
+    """Start times [s] of the low-frequency stick-slip cycles after ``t_from``.
+
+    A cycle begins with a stick phase of at least ``min_stick_s``; long stick phases starting within
+    ``merge_s`` of the cycle's first one belong to the same cycle (the bit node chatters between them).
+    """
+    starts: list[float] = []
+    for a, b in metrics.stick_segments(t, stuck):
+        if a < t_from or b - a < min_stick_s:
+            continue
+        if not starts or a - starts[-1] > merge_s:
+            starts.append(a)
+    return starts
+
+
+def dominant_period_s(t, y, t_from: float, f_max_hz: float = TORQUE_BAND_HZ) -> float | None:
+    """Period [s] of the largest spectral peak of ``y`` (mean removed, Hann window) below ``f_max_hz``.
+
+    Only frequencies with at least two periods in the window [t_from, end] count.
+    """
+    m = np.asarray(t) >= t_from
+    tt, yy = np.asarray(t)[m], np.asarray(y, dtype=float)[m]
+    if tt.size < 16:
+        return None
+    span = tt[-1] - tt[0]
+    x = (yy - yy.mean()) * np.hanning(yy.size)
+    f = np.fft.rfftfreq(yy.size, (tt[-1] - tt[0]) / (tt.size - 1))
+    band = (f >= 2.0 / span) & (f <= f_max_hz)
+    if not band.any():
+        return None
+    spectrum = np.abs(np.fft.rfft(x))
+    return float(1.0 / f[band][np.argmax(spectrum[band])])
+
+
+def string_row(case, result, controller: str) -> dict:
+    """The string table's numbers of one (case, controller) run."""
+    t, stuck = result.t, result.stuck
+    T1 = first_mode_period_s(case)
+    tb = metrics.first_breakaway_time(t, stuck)
+    row = {"case": case.name, "controller": controller, "n_elements": case.string.n_elements,
+           "duration_s": float(t[-1]), "first_mode_period_s": T1, "first_breakaway_s": tb,
+           "stick_time_fraction": metrics.stick_time_fraction(t, stuck), "ssi_last_window": None,
+           "cycles": 0, "stick_slip_period_s": None, "torque_period_s": None,
+           "peak_torque_nm": float(np.max(np.abs(result.T_m))),
+           "omega_b_max_rad_s": float(np.max(result.omega_b[t >= (tb or t[-1])]))}
+    if tb is None:
+        return row
+    _, w = metrics.ssi_windowed(t, result.omega_b, 10.0, tb)
+    row["ssi_last_window"] = float(w[-1]) if w.size else None
+    t_from = tb + SETTLE_PERIODS * T1
+    starts = long_stick_cycles(t, stuck, LONG_STICK_PERIODS * T1, CYCLE_MERGE_PERIODS * T1, t_from)
+    row["cycles"] = len(starts)
+    if len(starts) >= 3:
+        row["stick_slip_period_s"] = float(np.median(np.diff(starts)))
+    row["torque_period_s"] = dominant_period_s(t, result.T_top, t_from)
+    return row
+
+
+def string_study(runs: Runs) -> list[dict]:
+    """Every (string case, controller) row of the string table."""
+    return [string_row(case, r, ctrl) for name in STRING_CASES for ctrl in STRING_CONTROLLERS
+            for case, r in (string_run(runs, name, ctrl),)]
+
+
+def _row(rows, case, controller):
+    return next(r for r in rows if r["case"] == case and r["controller"] == controller)
+
+
+def _describe(r) -> str:
+    """Plain numbers of one row."""
+    if r["first_breakaway_s"] is None:
+        return f"the bit never breaks free in {r['duration_s']:g} s"
+    period = (f"low-frequency period {r['stick_slip_period_s']:.2f} s = "
+              f"{r['stick_slip_period_s'] / r['first_mode_period_s']:.2f} first-mode periods"
+              if r["stick_slip_period_s"] is not None else f"low-frequency cycles (long stick phases): {r['cycles']}")
+    return (f"stick-time fraction {r['stick_time_fraction']:.3f}, SSI {_f(r['ssi_last_window'])} (last 10 s), "
+            f"{period}, surface-torque period {_f(r['torque_period_s'])} s")
+
+
+def string_verdicts(rows: list[dict]) -> list[dict]:
+    """The literature's statements about the controllers, judged on the string table's numbers."""
+    out = []
+    stiff = _row(rows, "ndof-long", "stiff-pi")
+    sustained = (stiff["cycles"] >= 3 and stiff["stick_time_fraction"] > 0.05
+                 and (stiff["ssi_last_window"] or 0.0) > 0.5)
+    out.append({"statement": "a stiff speed controller sustains stick-slip on the long string",
+                "verdict": "holds" if sustained else "does not hold",
+                "numbers": f"stiff PI on ndof-long: {_describe(stiff)}"})
+    for name, label in (("ztorque", "Z-Torque"), ("softspeed", "SoftSpeed (the SoftTorque family)")):
+        for case in STRING_CASES:
+            r, base = _row(rows, case, name), _row(rows, case, "stiff-pi")
+            if r["first_breakaway_s"] is not None and r["stick_time_fraction"] < 0.01:
+                verdict = "removes it"
+            elif (r["first_breakaway_s"] is not None and base["first_breakaway_s"] is not None
+                  and r["stick_time_fraction"] <= 0.8 * base["stick_time_fraction"]
+                  and (r["ssi_last_window"] or 0.0) <= 0.8 * (base["ssi_last_window"] or 0.0)):
+                verdict = "shrinks it (stick time and SSI at least 20 % below the stiff PI's)"
+            else:
+                verdict = "neither removes nor shrinks it"
+            if r["cycles"] == 0 and base["cycles"] >= 3:
+                verdict += "; the low-frequency cycle (long stick phases) is gone, the bit still chatters"
+            out.append({"statement": f"{label} removes stick-slip, or shrinks it, on {case}",
+                        "verdict": verdict,
+                        "numbers": f"{name}: {_describe(r)}; stiff PI: {_describe(base)}"})
+    for case in STRING_CASES:
+        r, base = _row(rows, case, "pid"), _row(rows, case, "stiff-pi")
+        if r["first_breakaway_s"] is None:
+            verdict = "keeps the bit stuck for the whole run"
+        elif r["stick_time_fraction"] > 0.05:
+            verdict = (f"breaks the bit free late ({r['first_breakaway_s']:.1f} s; stiff PI "
+                       f"{_f(base['first_breakaway_s'])} s), then leaves it in stick-slip")
+        else:
+            verdict = "breaks the bit free and keeps it slipping"
+        out.append({"statement": f"the PID of the paper on {case}", "verdict": verdict,
+                    "numbers": f"pid: {_describe(r)}"})
+    return out
+
+
+def render_string_section(rows: list[dict], verdicts: list[dict], figs: list[Path]) -> list[str]:
+    """The report's section on the controllers on the N-element string."""
+    case = load_case(STRING_CASES[0])
+    s, p = case.string, case.plant
+    zeta = pipe_impedance(s)
+    bha_zeta = math.pi / 32.0 * (s.bha_od_m ** 4 - s.bha_id_m ** 4) * math.sqrt(s.G_pa * s.rho_kg_m3)
+    slope = (p.T_sb - p.T_cb) * p.gamma / p.v_f
+    lines = [
+        "## Controllers on the N-element string",
+        "",
+        "The string cases (`config/ndof-long.yaml`: 3300 m of 5\" pipe over 200 m of collars, 200 elements; "
+        "`config/ndof-short.yaml`: 800 m + 200 m, 100 elements; docs/string-model.md), each at its own number of "
+        "elements and for its own 120 s, torque drive at 100 Hz, setpoint 5 rad/s, offline on the core. "
+        "SoftSpeed, Z-Torque and the stiff PI are tuned from the string's geometry (docs/controllers.md): the "
+        f"pipe's impedance ζ = J_p·√(G·ρ) = {zeta:.1f} N·m·s/rad and the first mode with the top fixed "
+        "(what a stiff top drive leaves the string). The PID keeps the paper's gains (K_p = "
+        f"{case.pid.K_p:g}, K_i = {case.pid.K_i:g}, K_d = {case.pid.K_d:g}): they were tuned on the lumped "
+        "model and are tiny against the top drive's 2122 kg·m², so they are not a sensible tuning for a string; "
+        "the row shows what they do.",
+        "",
+        "How the stick-slip period is measured: the light bit node chatters (stick phases of a few ms to ~0.1 s, "
+        "docs/string-model.md §4), so breakaway-to-breakaway times say nothing about the torsional cycle. "
+        f"Counted are stick phases at least {LONG_STICK_PERIODS:g} first-mode periods long, those starting within "
+        f"{CYCLE_MERGE_PERIODS:g} first-mode periods of each other as one cycle, from {SETTLE_PERIODS:g} first-mode "
+        "periods after the first breakaway on; the period is the median spacing of the cycles' starts (given "
+        "with 3 or more cycles). Independently, the surface-torque period is the largest peak of the spectrum of "
+        f"the torque in the top element (Hann window, same time span) below {TORQUE_BAND_HZ:g} Hz. Stick-time "
+        "fraction and SSI are those of docs/model.md (chatter included), SSI over the last 10 s window.",
+        "",
+        "| case | controller | first mode period [s] | first breakaway [s] | stick-time fraction | SSI last 10 s | "
+        "low-frequency cycles | stick-slip period [s] | period / first mode | surface-torque period [s] | "
+        "peak T_m [kN·m] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        ratio = None if r["stick_slip_period_s"] is None else r["stick_slip_period_s"] / r["first_mode_period_s"]
+        lines.append(f"| {r['case']} | {r['controller']} | {r['first_mode_period_s']:.2f} | "
+                     f"{_f(r['first_breakaway_s'])} | {r['stick_time_fraction']:.3f} | {_f(r['ssi_last_window'])} | "
+                     f"{r['cycles']} | {_f(r['stick_slip_period_s'])} | {_f(ratio)} | {_f(r['torque_period_s'])} | "
+                     f"{r['peak_torque_nm'] / 1000.0:.1f} |")
+    lines += ["", "Verdicts:", ""]
+    for v in verdicts:
+        lines.append(f"- **{_md(v['statement'])}**: {_md(v['verdict'])}. {_md(v['numbers'])}.")
+    lines += [
+        "",
+        "Why the soft controllers do little here: a top drive can at best absorb the waves that reach it (a "
+        f"matched damper of ζ = {zeta:.0f} N·m·s/rad), while the bit friction's Stribeck slope at rest, "
+        f"(T_sb − T_cb)·γ/v_f = {slope:,.0f} N·m·s/rad, exceeds even the collars' impedance ({bha_zeta:,.0f} "
+        "N·m·s/rad): the foot is unstable near rest by itself, whatever the top does, and the string's own "
+        "damping (fluid 0.01 N·m·s/rad per m, no material damping, no bit inertia) is small. The literature's "
+        "results come from field strings with more damping, a heavier bit and other bit-rock laws; with this "
+        "bit model (the paper's, with the chosen γ/v_f) the claims are judged as measured above.",
+        "",
+        "The string's stick-slip is sensitive to rounding (the chattering bit): the numbers are those of one "
+        "BLAS thread, as `drillstring simulate` runs; another thread count or numpy build changes the "
+        "trajectory after a few cycles, and with it stick time and SSI by up to about 10 % (e.g. the stiff PI on "
+        "ndof-short: SSI 2.41 with one thread, 2.60 with two).",
+        "",
+    ]
+    lines += [f"- [{f.name}]({f.name})" for f in figs]
+    lines.append("")
+    return lines
+
+
+def string_figures(runs: Runs, out: Path) -> list[Path]:
+    """One PNG per string case: bit speed and surface torque of every controller."""
+    plt = _pyplot()
+    paths = []
+    for name in STRING_CASES:
+        fig, ax = plt.subplots(len(STRING_CONTROLLERS), 1, figsize=(9, 8), sharex=True, constrained_layout=True)
+        for a, ctrl in zip(ax, STRING_CONTROLLERS):
+            case, r = string_run(runs, name, ctrl)
+            a.plot(r.t, r.omega_b, lw=0.5, label="bit ω_b")
+            a.plot(r.t, r.omega_r, lw=1.0, label="top drive ω_r")
+            a.axhline(case.pid.setpoint_rad_s, ls=":", color="gray")
+            a.set_ylabel(f"{ctrl}\n[rad/s]")
+            a.legend(fontsize=7, loc="upper right")
+        ax[-1].set_xlabel("t [s]")
+        path = out / f"string-{name}.png"
+        _finish(fig, path, f"{name}: bit and top-drive speed with each controller")
+        paths.append(path)
+    return paths
+
+
 # -- figures -------------------------------------------------------------------------------
 
 def _pyplot():
@@ -526,7 +764,8 @@ def _md(text: str) -> str:
     return str(text).replace("|", "\\|")
 
 
-def render_report(rows: list[Claim], sens: list[dict], runs: Runs, elapsed_s: float, figs: list[Path]) -> str:
+def render_report(rows: list[Claim], sens: list[dict], runs: Runs, elapsed_s: float, figs: list[Path],
+                  string_lines: list[str] | None = None) -> str:
     p = PlantParameters()
     n_ok = sum(1 for r in rows if r.holds)
     req = [r for r in rows if r.required]
@@ -605,6 +844,8 @@ def render_report(rows: list[Claim], sens: list[dict], runs: Runs, elapsed_s: fl
     lines += ["", "## Figures", ""]
     lines += [f"- [{f.name}]({f.name})" for f in figs]
     lines.append("")
+    if string_lines:
+        lines += string_lines
     return "\n".join(lines)
 
 
@@ -616,10 +857,15 @@ def reproduce(out: Path) -> tuple[list[Claim], Path]:
     rows = claims(runs)
     sens = gamma_sensitivity(runs)
     figs = figures(runs, out)
+    string_rows = string_study(runs)
+    verdicts = string_verdicts(string_rows)
+    string_figs = string_figures(runs, out)
     elapsed = time.perf_counter() - start
     report = out / "report.md"
-    report.write_text(render_report(rows, sens, runs, elapsed, figs))
-    (out / "claims.json").write_text(json.dumps({"claims": [asdict(r) for r in rows], "gamma_sensitivity": sens},
+    report.write_text(render_report(rows, sens, runs, elapsed, figs,
+                                    render_string_section(string_rows, verdicts, string_figs)))
+    (out / "claims.json").write_text(json.dumps({"claims": [asdict(r) for r in rows], "gamma_sensitivity": sens,
+                                                 "string_controllers": string_rows, "string_verdicts": verdicts},
                                                 indent=1, ensure_ascii=False) + "\n")
     return rows, report
 
@@ -630,8 +876,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run every case of the paper's sections 3 and 4 offline (numpy core, no ROS) and write "
                     "DIR/report.md (claims: paper vs measured, holds or not, what it depends on), DIR/claims.json "
                     "and one PNG per paper figure (fig2.png ... fig16.png).",
-        epilog="Only report.md, claims.json and fig2.png ... fig16.png in DIR are (over)written; nothing else "
-               "there is touched. Example: drillstring reproduce --out out   (takes a few seconds)",
+        epilog="Only report.md, claims.json, fig2.png ... fig16.png and string-ndof-long.png, string-ndof-short.png "
+               "in DIR are (over)written; nothing else there is touched. Example: drillstring reproduce --out out   "
+               "(takes about half a minute: the controllers on the N-element string take most of it)",
     )
     ap.add_argument("--out", type=output_dir, metavar="DIR", default="out", help="output directory (default: out)")
     ap.add_argument("--strict", action="store_true",

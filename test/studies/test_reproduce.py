@@ -110,3 +110,75 @@ def test_help_describes_the_outputs():
     proc = cli("reproduce", "--help")
     assert proc.returncode == 0
     assert "report.md" in proc.stdout and "--out" in proc.stdout
+
+
+STRING_ROWS = {(c, k) for c in ("ndof-long", "ndof-short") for k in ("stiff-pi", "softspeed", "ztorque", "pid")}
+
+
+def string_table(report: str) -> dict[tuple[str, str], list[str]]:
+    section = report.split("## Controllers on the N-element string", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ")]
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in rows]
+    assert cells[0][:3] == ["case", "controller", "first mode period [s]"]
+    return {(r[0], r[1]): r for r in cells[2:]}
+
+
+def test_string_section_has_every_row_and_the_verdicts(out):
+    report = (out / "report.md").read_text()
+    table = string_table(report)
+    assert set(table) == STRING_ROWS
+    data = json.loads((out / "claims.json").read_text())
+    assert {(r["case"], r["controller"]) for r in data["string_controllers"]} == STRING_ROWS
+    statements = " ".join(v["statement"] for v in data["string_verdicts"])
+    for needle in ("stiff speed controller sustains stick-slip", "Z-Torque", "SoftSpeed", "PID of the paper"):
+        assert needle in statements and needle in report
+    for name in ("string-ndof-long.png", "string-ndof-short.png"):
+        assert (out / name).read_bytes().startswith(PNG_MAGIC) and f"({name})" in report
+
+
+#: An independent offline run of one row (one BLAS thread, as the report's runs: the chattering bit makes
+#: the trajectory depend on the rounding), its numbers computed here from the result.
+INDEPENDENT_ROW = r'''
+import dataclasses, json, math
+import numpy as np
+from drillstring_sim.core import metrics
+from drillstring_sim.core.string_model import discretize, natural_frequencies_hz
+from drillstring_sim.studies.cases import load_case
+from drillstring_sim.studies.offline import simulate_case
+
+case = dataclasses.replace(load_case("ndof-short"), controller="stiff-pi")
+r = simulate_case(case)
+T1 = 1.0 / natural_frequencies_hz(discretize(case.string), top="fixed")[0]
+tb = metrics.first_breakaway_time(r.t, r.stuck)
+_, w = metrics.ssi_windowed(r.t, r.omega_b, 10.0, tb)
+m = r.t >= tb + 2 * T1
+x = r.T_top[m] - r.T_top[m].mean()
+f = np.fft.rfftfreq(x.size, 0.01)
+spec = np.abs(np.fft.rfft(x * np.hanning(x.size)))
+band = (f >= 2 / (r.t[m][-1] - r.t[m][0])) & (f <= 1.0)
+starts = []
+for a, b in metrics.stick_segments(r.t, r.stuck):
+    if a >= tb + 2 * T1 and b - a >= 0.1 * T1 and (not starts or a - starts[-1] > 0.5 * T1):
+        starts.append(a)
+print(json.dumps({"T1": T1, "tb": tb, "stick": metrics.stick_time_fraction(r.t, r.stuck), "ssi": float(w[-1]),
+                  "cycles": len(starts), "torque_period": float(1 / f[band][np.argmax(spec[band])]),
+                  "peak": float(np.max(np.abs(r.T_m)))}))
+'''
+
+
+def test_string_row_equals_an_independent_run(out):
+    import os
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, "-c", INDEPENDENT_ROW], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    ref = json.loads(proc.stdout)
+    row = string_table((out / "report.md").read_text())[("ndof-short", "stiff-pi")]
+    assert row[2] == f"{ref['T1']:.2f}"
+    assert row[3] == f"{ref['tb']:.2f}"
+    assert row[4] == f"{ref['stick']:.3f}"
+    assert row[5] == f"{ref['ssi']:.2f}"
+    assert row[6] == str(ref["cycles"])
+    assert row[9] == f"{ref['torque_period']:.2f}"
+    assert row[10] == f"{ref['peak'] / 1000:.1f}"
