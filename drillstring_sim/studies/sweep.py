@@ -534,13 +534,15 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Parameter study on the numerical core (no ROS): one run per grid point, "
                     "stick-slip severity (SSI, stick-time fraction, settling time, ...) as CSV "
-                    "and PNG heat maps. Runs are vectorised over numpy arrays and spread over "
-                    "local processes or a Dask cluster.",
+                    "and PNG heat maps. Runs of the 2-DOF model are vectorised over numpy arrays, "
+                    "runs of the N-element string (model: string) go one run per task; both are "
+                    "spread over local processes or a Dask cluster.",
         epilog="presets:\n" + presets + "\n\nexamples:\n"
                "  drillstring sweep --preset fig10 --out out/fig10\n"
                "  drillstring sweep fig12 --grid K_p=5:30:26 --grid K_i=5:60:56 --out out/pid-map\n"
                "  drillstring sweep fig2 --grid W_ob=5e4:1.5e5:11 --grid velocity_rad_s=2:12:11\n"
                "  drillstring sweep fig12 --controller softspeed --grid softspeed.K_p=100:1500:15\n"
+               "  drillstring sweep ndof-short --grid pipe_length_m=500:1500:3 --grid W_ob=6e4:1e5:3\n"
                "\ncases: " + ", ".join(case_names()),
     )
     ap.add_argument("case", nargs="?", metavar="CASE|FILE.yaml", help="base case (default: the preset's)")
@@ -561,7 +563,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--cluster", metavar="ADDRESS",
                     help="run the chunks on a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786")
     ap.add_argument("--chunk-runs", type=number(integer=True), default=CHUNK_RUNS, metavar="N",
-                    help="runs per vectorised batch (default %(default)s)")
+                    help="runs per vectorised batch of the 2-DOF model (default %(default)s; "
+                         "string runs go one per task)")
     bar = ap.add_mutually_exclusive_group()
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,
                      help="always show the progress bar (default: on a terminal, for sweeps over 50 runs)")

@@ -123,3 +123,42 @@ def test_cli_string_sweep_csv_has_one_row_per_point(tmp_path, capsys):
     assert [r["run"] for r in rows] == [str(i) for i in range(9)]
     assert all(r["status"] == "ok" and r["first_breakaway_s"] and r["events"] for r in rows)
     assert (out / "severity.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_interrupted_string_sweep_keeps_finished_runs(tmp_path):
+    """SIGINT mid-sweep on 2 workers: exit 130, finished runs in the CSV, the rest pending."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out = tmp_path / "s"
+    csv_path = out / "sweep.csv"
+
+    def rows():
+        try:
+            return list(csv.DictReader(open(csv_path)))
+        except FileNotFoundError:
+            return []
+
+    # 8 runs of 1-2 s each on 2 workers: the sweep is far from done when the first run is
+    proc = subprocess.Popen([sys.executable, "-m", "drillstring_sim.cli", "sweep", "ndof-short",
+                             "--grid", "pipe_length_m=500:1500:8", "--set", "n_elements=8", "--duration", "200",
+                             "--workers", "2", "--no-progress", "--out", str(out)],
+                            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(r["status"] == "ok" for r in rows()):
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no finished run"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    status = [r["status"] for r in rows()]
+    assert len(status) == 8 and "ok" in status and "pending" in status, status
+    assert all(r["first_breakaway_s"] and r["events"] for r in rows() if r["status"] == "ok")
