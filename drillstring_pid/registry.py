@@ -40,7 +40,8 @@ REGISTRY: dict[str, Controller] = {c.name: c for c in (
                "the paper's PID (eq. 21): U = K_p (Omega - omega_b) + K_i int(Omega - omega_r) dt "
                "+ K_d (omega_r - omega_b)", BatchPID),
     Controller("softspeed", SoftSpeed, SoftSpeedGains, "softspeed", "softspeed_node",
-               "SoftSpeed-style PI speed controller, impedance-matched: K_p = sqrt(k J_b), K_i = J_r k/J_b",
+               "SoftSpeed-style PI speed controller, impedance-matched: K_p = sqrt(k J_b), K_i = J_r k/J_b "
+               "(on a string: K_p = pipe impedance, K_i = J_td w_1^2)",
                SoftSpeed.batch),
     Controller("ztorque", ZTorque, ZTorqueGains, "ztorque", "ztorque_node",
                "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta", ZTorque.batch),
