@@ -147,17 +147,6 @@ def string_ztorque_tuning(s: StringParameters) -> dict[str, float]:
     return out
 
 
-#: controller name → its tuning rule on a string's geometry (the paper's PID has none: it keeps its gains)
-STRING_TUNING = {"stiff-pi": string_stiff_pi_tuning, "softspeed": string_softspeed_tuning,
-                 "ztorque": string_ztorque_tuning}
-
-
-def string_tuning(name: str, s: StringParameters) -> dict[str, float]:
-    """Default gains of controller ``name`` for the string ``s`` ({} for ``pid``: the paper's gains stay)."""
-    rule = STRING_TUNING.get(name)
-    return {} if rule is None else rule(s)
-
-
 _SOFT = softspeed_tuning()
 _STIFF = stiff_pi_tuning()
 _ZT = ztorque_tuning()

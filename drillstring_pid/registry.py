@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from drillstring_pid.controllers import (BatchPID, SoftSpeed, SoftSpeedGains, SpeedPIGains, StiffPI, ZTorque,
-                                         ZTorqueGains, string_tuning)
+                                         ZTorqueGains, string_softspeed_tuning, string_stiff_pi_tuning,
+                                         string_ztorque_tuning)
 from drillstring_pid.pid import PID, PIDGains
 from drillstring_sim.core.errors import ParameterError
 
@@ -33,6 +34,8 @@ class Controller:
     executable: str  #: console script (``setup.py``) that runs its node
     summary: str  #: one line for help texts
     batch: Callable[[list], Any]  #: gains list → a controller of arrays (one entry per run), for sweeps
+    #: StringParameters → default gains on a string case (from its geometry); None: the gains' own defaults
+    string_tuning: Callable[[Any], dict] | None = None
 
 
 REGISTRY: dict[str, Controller] = {c.name: c for c in (
@@ -42,11 +45,13 @@ REGISTRY: dict[str, Controller] = {c.name: c for c in (
     Controller("softspeed", SoftSpeed, SoftSpeedGains, "softspeed", "softspeed_node",
                "SoftSpeed-style PI speed controller, impedance-matched: K_p = sqrt(k J_b), K_i = J_r k/J_b "
                "(on a string: K_p = pipe impedance, K_i = J_td w_1^2)",
-               SoftSpeed.batch),
+               SoftSpeed.batch, string_softspeed_tuning),
     Controller("ztorque", ZTorque, ZTorqueGains, "ztorque", "ztorque_node",
-               "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta", ZTorque.batch),
+               "Z-Torque-style: stiff PI on Omega - BP(T_m - J_r domega_r/dt)/zeta", ZTorque.batch,
+               string_ztorque_tuning),
     Controller("stiff-pi", StiffPI, SpeedPIGains, "stiff_pi", "stiff_pi_node",
-               "stiff PI speed controller (industry baseline), bandwidth 1 Hz on Table 1", StiffPI.batch),
+               "stiff PI speed controller (industry baseline), bandwidth 1 Hz on Table 1", StiffPI.batch,
+               string_stiff_pi_tuning),
 )}
 #: The paper's controller: its section holds the setpoint every other controller chases.
 REFERENCE = "pid"
@@ -89,7 +94,7 @@ def case_gains(case, name: str):
 
     ``pid`` is the case's ``/drillstring/pid`` section.  The others start from
     their Table 1 tuning or, on a string case (``case.string`` not None), from
-    the string's geometry (:func:`~drillstring_pid.controllers.string_tuning`:
+    the string's geometry (the entry's ``string_tuning``:
     the pipe's impedance and the first mode), take the case's setpoint
     (``pid.setpoint_rad_s``, so every controller chases the same speed) and
     then their own section (``/drillstring/softspeed`` ...), where a case or
@@ -99,7 +104,7 @@ def case_gains(case, name: str):
     if name == REFERENCE:
         return case.pid
     string = getattr(case, "string", None)
-    values = dict(string_tuning(name, string)) if string is not None else {}
+    values = dict(c.string_tuning(string)) if string is not None and c.string_tuning else {}
     values["setpoint_rad_s"] = case.pid.setpoint_rad_s
     values.update({k: v for k, v in case.section(c.section).items() if k != "use_sim_time"})
     try:
