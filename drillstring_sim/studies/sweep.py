@@ -50,7 +50,6 @@ from drillstring_sim.core.batch import METRICS, simulate_batch
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
 from drillstring_sim.core.metrics import summarize
 from drillstring_sim.core.parameters import PlantParameters
-from drillstring_sim.core.plant_settings import PlantSettings
 from drillstring_sim.core.string_integrator import simulate_string
 from drillstring_sim.core.string_model import StringParameters, discretize
 from drillstring_sim.studies.cases import PLANT, build_case, case_names, parse_set, read_sections, resolve_path
@@ -452,8 +451,6 @@ def _fmt(v) -> str:
 
 
 def write_csv(path: Path, axes: list[Axis], points: list[Point]) -> None:
-    from drillstring_sim.core.batch import METRICS
-
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)

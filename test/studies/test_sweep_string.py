@@ -116,7 +116,7 @@ def test_cli_string_sweep_csv_has_one_row_per_point(tmp_path, capsys):
                    "--set", "n_elements=6", "--duration", "6", "--workers", "2", "--out", str(out)])
     assert rc == 0
     assert "9 runs (9 valid)" in capsys.readouterr().out
-    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
     assert len(rows) == 9
     assert sorted((float(r["pipe_length_m"]), float(r["W_ob"])) for r in rows) == sorted(
         (a, b) for a in (500.0, 1000.0, 1500.0) for b in (60000.0, 80000.0, 100000.0))
@@ -138,7 +138,7 @@ def test_interrupted_string_sweep_keeps_finished_runs(tmp_path):
 
     def rows():
         try:
-            return list(csv.DictReader(open(csv_path)))
+            return list(csv.DictReader(csv_path.read_text().splitlines()))
         except FileNotFoundError:
             return []
 
@@ -162,3 +162,17 @@ def test_interrupted_string_sweep_keeps_finished_runs(tmp_path):
     status = [r["status"] for r in rows()]
     assert len(status) == 8 and "ok" in status and "pending" in status, status
     assert all(r["first_breakaway_s"] and r["events"] for r in rows() if r["status"] == "ok")
+
+
+def test_a_non_finite_string_run_is_failed_not_an_error(tmp_path):
+    from drillstring_sim.studies.sweep import write_csv
+
+    axes = [parse_axis("stiff_pi.K_p=1000,1e308", "stiff-pi")]
+    points = build_points("ndof-short", axes, ["n_elements=5", "duration_s=3"], "stiff-pi")
+    run_points(points, "stiff-pi", workers=1)
+    ok, bad = points
+    assert ok.metrics["failed"] == 0.0 and not math.isnan(ok.metrics["first_breakaway_s"])
+    assert bad.metrics["failed"] == 1.0 and all(math.isnan(bad.metrics[k]) for k in METRICS)
+    write_csv(tmp_path / "sweep.csv", axes, points)
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").read_text().splitlines()))
+    assert [r["status"] for r in rows] == ["ok", "failed: state became non-finite"]
