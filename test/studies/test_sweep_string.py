@@ -164,6 +164,7 @@ def test_interrupted_string_sweep_keeps_finished_runs(tmp_path):
     assert all(r["first_breakaway_s"] and r["events"] for r in rows() if r["status"] == "ok")
 
 
+@pytest.mark.filterwarnings("ignore:.*encountered:RuntimeWarning")  # the controller's inf - inf
 def test_a_non_finite_string_run_is_failed_not_an_error(tmp_path):
     from drillstring_sim.studies.sweep import write_csv
 
