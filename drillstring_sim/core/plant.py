@@ -82,11 +82,23 @@ class StringPlant:
         return self.stepper.initial_state(state.theta, state.omega, t=state.t)
 
 
-def string_of(plant: PlantParameters, settings: PlantSettings, values: dict) -> StringParameters | None:
+#: the 2-DOF model's own parameters, which the string does not use (its top drive, stiffness and damping
+#: are J_td, the geometry and the damping parameters)
+LUMPED_ONLY = ("J_r", "J_b", "k", "c", "c_r", "c_b")
+
+
+def string_of(plant: PlantParameters, settings: PlantSettings, values: dict,
+              lumped_given: dict | None = None) -> StringParameters | None:
     """The string of a plant section (``model: string`` and its geometry), or None for the 2-DOF model.
 
-    Geometry given to the 2-DOF model would be ignored, so it is an error that names it.
+    A parameter the chosen model would ignore is an error that names it: geometry (``values``) given to
+    the 2-DOF model, or one of :data:`LUMPED_ONLY` given (``lumped_given``: name → value) to the string.
     """
+    if settings.model == "string" and lumped_given:
+        name = sorted(lumped_given)[0]
+        raise invalid(name, lumped_given[name], "is not used by the string model (model: string): its top "
+                      "drive, stiffness and damping are J_td, the geometry, top_damping_nm_s_rad, "
+                      "bit_damping_nm_s_rad and the damping per metre", "model")
     if settings.model == "lumped2":
         if values:
             name = sorted(values)[0]

@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from drillstring_sim import interfaces as ifc
 from drillstring_sim.core.errors import ParameterError
-from drillstring_sim.core.plant import make_plant, string_of
+from drillstring_sim.core.plant import LUMPED_ONLY, make_plant, string_of
 from drillstring_sim.core.string_model import StringParameters
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.ros.plant_loop import (DurationHistogram, LatestCommand, Lockstep, LoopStatistics, PacingSchedule,
@@ -163,7 +163,8 @@ class PlantNode(Node):
         self.params = PlantParameters.from_mapping({n: values[n] for n in PlantParameters.names()})
         self.settings = PlantSettings.from_mapping({n: values[n] for n in PlantSettings.names()})
         geometry = {n: overrides[n].value for n in StringParameters.names() if n in overrides}
-        self.string = string_of(self.params, self.settings, geometry)
+        self.string = string_of(self.params, self.settings, geometry,
+                                {n: overrides[n].value for n in LUMPED_ONLY if n in overrides})
         node_values = {n: self.get_parameter(n).value for n in NODE_PARAMETERS}
         self._apply_node_parameters(node_values, self.settings)
 

@@ -30,7 +30,7 @@ from drillstring_sim.core.errors import ConfigError, ParameterError
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant_settings import PlantSettings
 from drillstring_sim.core.schema import check, param, specs
-from drillstring_sim.core.plant import string_of
+from drillstring_sim.core.plant import LUMPED_ONLY, string_of
 from drillstring_sim.core.string_model import StringParameters
 
 NAMESPACE = "/drillstring"
@@ -241,7 +241,8 @@ def build_case(name: str, sections: dict[str, dict[str, Any]], path: Path | None
     try:
         plant = PlantParameters.from_mapping({k: v for k, v in plant_values.items() if k in model_names})
         settings = PlantSettings.from_mapping({k: v for k, v in plant_values.items() if k in setting_names})
-        string = string_of(plant, settings, {k: v for k, v in plant_values.items() if k in string_names})
+        string = string_of(plant, settings, {k: v for k, v in plant_values.items() if k in string_names},
+                           {k: v for k, v in plant_values.items() if k in LUMPED_ONLY})
     except ParameterError as exc:
         raise blame(exc, PLANT) from None
     try:

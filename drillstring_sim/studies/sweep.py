@@ -50,6 +50,7 @@ from drillstring_sim.core.batch import METRICS, simulate_batch
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
 from drillstring_sim.core.metrics import summarize
 from drillstring_sim.core.parameters import PlantParameters
+from drillstring_sim.core.plant import LUMPED_ONLY
 from drillstring_sim.core.string_integrator import simulate_string
 from drillstring_sim.core.string_model import StringParameters, discretize
 from drillstring_sim.studies.cases import PLANT, build_case, case_names, parse_set, read_sections, resolve_path
@@ -182,7 +183,6 @@ def build_points(case_name: str, axes: list[Axis], sets: list[str], controller: 
 #: Plant-section names only the N-element string uses, and the 2-DOF parameters it does not use
 #: (its top drive, damping and stiffness come from J_td, the damping parameters and the geometry).
 STRING_ONLY = tuple(n for n in StringParameters.names() if n not in PlantParameters.names())
-LUMPED_ONLY = ("J_r", "J_b", "k", "c", "c_r", "c_b")
 
 
 def _check_model_axes(axes: list[Axis], points: list[Point]) -> None:
@@ -196,11 +196,11 @@ def _check_model_axes(axes: list[Axis], points: list[Point]) -> None:
             reason = next((p.error for p in points if p.error and "parameter of the string model" in p.error), None)
             if reason is not None:
                 raise ParameterError(reason)
-        if axis.key in LUMPED_ONLY and valid and all(c.string is not None for c in valid):
-            raise ParameterError(
-                f"--grid {axis.name}: the string model (model: string) does not use {axis.key}: its top drive, "
-                "damping and stiffness are J_td, top_damping_nm_s_rad, bit_damping_nm_s_rad and the geometry "
-                "(pipe_length_m, pipe_od_m, ...)")
+        if axis.key in LUMPED_ONLY and not valid:
+            # the case's own error: the string model does not use the 2-DOF model's parameters
+            reason = next((p.error for p in points if p.error and "not used by the string model" in p.error), None)
+            if reason is not None:
+                raise ParameterError(reason)
 
 
 def _group_key(case):

@@ -77,3 +77,8 @@ def test_offline_string_run_is_closed_loop_and_reaches_the_setpoint_band():
     assert abs(float(r.omega_r[tail].mean()) - 5.0) < 0.5
     m = case_metrics(case, r)
     assert 0.0 <= m["stick_time_fraction"] <= 1.0
+
+
+def test_a_2dof_parameter_on_a_string_case_is_an_error_not_ignored():
+    with pytest.raises(ParameterError, match=r"--set J_r=3000: is not used by the string model"):
+        load_case("ndof-short", parse_set(["J_r=3000"]))

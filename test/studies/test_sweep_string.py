@@ -99,7 +99,7 @@ def test_two_workers_and_dask_equal_one_worker():
     (["fig12", "--grid", "pipe_length_m=500:1500:3"],
      "--grid pipe_length_m=500: is a parameter of the string model: set model: string"),
     (["fig12", "--grid", "n_elements=10,20", "--grid", "K_p=5,10"], "n_elements=10: is a parameter of the string"),
-    (["ndof-short", "--grid", "J_r=1000,2000"], "the string model (model: string) does not use J_r"),
+    (["ndof-short", "--grid", "J_r=1000,2000"], "--grid J_r=1000: is not used by the string model"),
 ])
 def test_axis_of_the_other_model_is_one_line(argv, needle, capsys, tmp_path):
     rc = cli.main(["sweep", *argv, "--duration", "1", "--workers", "1", "--out", str(tmp_path)])
