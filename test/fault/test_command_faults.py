@@ -34,7 +34,7 @@ def test_test_local_controller_bad_commands_rejected_clamped_and_recorded(tmp_pa
             rec = procs.start("recorder", [executable("recorder"), "-o", str(out)])
             procs.start("plant", plant_argv("clock_mode:=lockstep", "rate_hz:=100.0", "W_ob:=0.0",
                                             "max_torque_nm:=40000.0", "start_paused:=true"))
-            listener.resume_when_connected(subscribers=2)  # listener, recorder
+            listener.resume_when_connected(subscribers=2, command_subscribers=2)  # + the recorder, the plant
             wait_for(lambda: listener.last_t() >= 30.0, 60.0, what="30 s simulated")
             wait_for(lambda: any(d["rejected_commands"] == "1" and d["clamped_commands"] == "1"
                                  for d in listener.diagnostics), 10.0, what="diagnostics counting bad commands")

@@ -116,13 +116,16 @@ class Listener:
         finally:
             self.node.destroy_client(client)
 
-    def resume_when_connected(self, subscribers: int, timeout: float = 30.0) -> None:
+    def resume_when_connected(self, subscribers: int, timeout: float = 30.0, command_subscribers: int = 0) -> None:
         """For a plant started paused: once it is discovered (its /diagnostics heard) and ``subscribers``
-        subscriptions of joint_states exist (this listener included), resume it, so no state is missed."""
+        subscriptions of joint_states exist (this listener included), and ``command_subscribers`` of this
+        listener's command topic (the plant and a recorder: 2), resume it, so no message is missed."""
         from std_srvs.srv import Trigger
 
-        wait_for(lambda: self.diagnostics and self.node.count_subscribers(ifc.JOINT_STATES) >= subscribers,
-                 timeout, what=f"plant discovered and {subscribers} joint_states subscribers")
+        topic = ifc.JOINT_COMMAND if self.stamped else ifc.TORQUE_CMD
+        wait_for(lambda: self.diagnostics and self.node.count_subscribers(ifc.JOINT_STATES) >= subscribers
+                 and self.node.count_subscribers(topic) >= command_subscribers, timeout,
+                 what=f"plant discovered, {subscribers} joint_states and {command_subscribers} {topic} subscribers")
         r = self.call(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", Trigger, Trigger.Request())
         assert r.success, r.message
 
