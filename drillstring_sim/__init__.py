@@ -13,4 +13,15 @@ and the layers below it:
 * :mod:`drillstring_sim.studies`: what joins a plant and a controller
   (cases, offline runs, compare, sweep, reproduce);
 * :mod:`drillstring_sim.cli`: the ``drillstring`` command.
+
+One BLAS thread, unless the environment sets it before drillstring (or numpy) is imported: the
+plant's matrix products are small and gain nothing from threads, a BLAS thread spinning on a shared
+core costs the realtime loop milliseconds of step jitter, and the chattering bit of the N-element
+string makes its trajectory depend on the rounding, hence on the thread count, so a node, an offline
+run and a sweep give the same numbers only with the same count.
 """
+
+import os as _os
+
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_name, "1")

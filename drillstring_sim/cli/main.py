@@ -10,7 +10,6 @@ and exit with status 2.
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 
 #: name → (module, one-line summary)
@@ -51,10 +50,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"drillstring: error: unknown command {name!r} (one of: {', '.join(COMMANDS)})", file=sys.stderr)
         return 2
     module_name = COMMANDS[name][0]
-    if name == "simulate" and "numpy" not in sys.modules:
-        # One offline run is single-threaded: spare it the start-up of OpenBLAS's
-        # idle thread pool (≈0.07 s CPU on this 2-core machine).
-        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:

@@ -733,8 +733,15 @@ class StringStepper:
         return new, events
 
     def outputs(self, state: StringState, u: float) -> PlantOutputs:
-        """The top and bit quantities of ``state`` under input ``u`` (``T_m``: the command, or the holding torque)."""
-        x = self.pack(state, u)
+        """The top and bit quantities of ``state`` under input ``u`` (``T_m``: the command, or the holding torque).
+
+        The state :meth:`advance` returned last is observed from its engine form, not re-packed from its
+        angles and speeds, so a loop of ``outputs`` and ``advance`` sees what :func:`simulate_string` sees
+        to the last bit (a re-pack rounds differently, and the chattering bit amplifies any difference).
+        """
+        last, x = self._internal
+        if state is not last:
+            x = self.pack(state, u)
         cols = self._observe([x], np.array([state.stuck]), np.array([state.direction]), np.array([u], dtype=float))
         return PlantOutputs(state.t, *(float(cols[name][0]) for name in OUTPUTS if name != "T_top"), state.stuck)
 
@@ -846,16 +853,17 @@ def simulate_string(model: StringModel, duration_s: float, *, drive_mode: str = 
     state = stepper.initial_state(theta0, omega0, u)
     t, stuck, direction = state.t, state.stuck, state.direction
     x = stepper.pack(state, u)
-    step, speeds = stepper.step, stepper._engine.speeds
+    step = stepper.step
     from_speeds = controller.update if getattr(controller, "speeds_only", False) else None
     states, inputs, phases, events = [x], [u], [(stuck, direction)], []
     for i in range(n):
         if controller is not None:
             ti = i * dt
+            # the outputs as a node publishes them (StringStepper.outputs), so a node and this loop agree
+            y = stepper._observe([x], np.array([stuck]), np.array([direction]), np.array([u], dtype=float))
             if from_speeds is not None:
-                u = from_speeds(ti, *speeds(x, stuck, u))
+                u = from_speeds(ti, float(y["omega_r"][0]), float(y["omega_b"][0]))
             else:
-                y = stepper._observe([x], np.array([stuck]), np.array([direction]), np.array([u], dtype=float))
                 u = float(controller(ti, PlantOutputs(ti, *(float(y[c][0]) for c in OUTPUTS if c != "T_top"),
                                                       stuck)))
             if not math.isfinite(u):

@@ -104,21 +104,7 @@ class PlantNode(Node):
         self.late_answers = 0  # steps whose answer came after command_timeout_s
         self.states_resent = 0
 
-        # lockstep: every per-state stream keep-all, so a subscriber that cannot keep up (a recorder) slows
-        # the loop down instead of losing messages on any of them; realtime: deep keep-last (the wall clock
-        # paces the loop, a recorder may lag STREAM_DEPTH samples and lose none)
-        streams = KEEP_ALL if self.settings.clock_mode == "lockstep" else DEEP
-        self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
-        self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
-                               for name, topic in ifc.QUANTITY_TOPICS.items()}
-        self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
-        self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
-        self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, RELIABLE)
-        self.pub_string = None  # the whole string, every node (model "string" only)
-        if self.settings.model == "string":
-            self.pub_string = self.create_publisher(JointState, ifc.STRING_STATES, streams)
-            self.msg_string = JointState()
-            self.msg_string.name = ifc.string_joint_names(self.plant.n_nodes - 1)
+        self._create_publishers()
         self.create_subscription(Float64, ifc.TORQUE_CMD, lambda m: self._on_command(m.data, "torque"),
                                  COMMANDS)
         self.create_subscription(Float64, ifc.VELOCITY_CMD,
@@ -141,6 +127,23 @@ class PlantNode(Node):
             f"plant ready: {s.clock_mode} at {s.rate_hz:g} Hz, drive_mode {s.drive_mode}, "
             f"open-loop {'torque %g N·m' % s.torque_nm if s.drive_mode == 'torque' else 'velocity %g rad/s' % s.velocity_rad_s}"
             f"{', paused' if self.paused else ''}")
+
+    def _create_publishers(self) -> None:
+        # lockstep: every per-state stream keep-all, so a subscriber that cannot keep up (a recorder) slows
+        # the loop down instead of losing messages on any of them; realtime: deep keep-last (the wall clock
+        # paces the loop, a recorder may lag STREAM_DEPTH samples and lose none)
+        streams = KEEP_ALL if self.settings.clock_mode == "lockstep" else DEEP
+        self.pub_joints = self.create_publisher(JointState, ifc.JOINT_STATES, streams)
+        self.pub_quantities = {name: self.create_publisher(Float64, topic, streams)
+                               for name, topic in ifc.QUANTITY_TOPICS.items()}
+        self.pub_stuck = self.create_publisher(Bool, ifc.STUCK, streams)
+        self.pub_clock = self.create_publisher(Clock, ifc.CLOCK, streams)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ifc.DIAGNOSTICS, RELIABLE)
+        self.pub_string = None  # the whole string, every node (model "string" only)
+        if self.settings.model == "string":
+            self.pub_string = self.create_publisher(JointState, ifc.STRING_STATES, streams)
+            self.msg_string = JointState()
+            self.msg_string.name = ifc.string_joint_names(self.plant.n_nodes - 1)
 
     # -- parameters -----------------------------------------------------
     def _declare(self) -> None:

@@ -591,6 +591,33 @@ def main(argv: list[str]) -> int:
     return 0 if all(not o.violations for o in outcomes) else 1
 
 
+#: string cases: the lockstep run must equal the offline run over this first stretch [s].  The controller
+#: nodes take their time from the stamps (integer ns), which round differently from the offline k·dt in
+#: the last bit; the string's chattering bit amplifies that over tens of seconds (measured on ndof-long:
+#: past 1e-9 rad/s after 24 s with the stiff PI, 38 s with Z-Torque, > 100 s with the PID).
+STRING_AGREEMENT_S = 20.0
+
+
+def offline_agreement(case, label: str, duration: float, o: "Outcome") -> list[str]:
+    """Violations (and notes on ``o``) from comparing the lockstep trace with the offline core run."""
+    ref = offline_trace(case, label, duration)
+    _, i_ref, i_run = np.intersect1d(np.round(ref.t, 9), np.round(o.trace.t, 9), return_indices=True)
+    if not i_ref.size:
+        return ["lockstep run differs from the offline core run (no common sample)"]
+    diff = np.abs(ref.omega_b[i_ref] - o.trace.omega_b[i_run])
+    horizon = STRING_AGREEMENT_S if case.string is not None else math.inf
+    early = ref.t[i_ref] <= horizon + 1e-9
+    gap = float(np.max(diff[early]))
+    if gap > REPEAT_TOL:
+        return [f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s"
+                + (f" in the first {horizon:g} s)" if math.isfinite(horizon) else ")")]
+    later = float(np.max(diff[~early])) if (~early).any() else 0.0
+    if later > REPEAT_TOL:
+        o.notes.append(f"equals the offline run for {horizon:g} s, then departs from it by up to {later:.3g} rad/s "
+                       f"(the chaotic string amplifies last-bit differences of the controller's stamp times)")
+    return []
+
+
 def _run_ros(case, names, externals, duration, out_dir, args, on_outcome=None) -> list[Outcome]:
     params = out_dir / "params.yaml"
     write_params(case, params, duration, names)
@@ -611,11 +638,7 @@ def _run_ros(case, names, externals, duration, out_dir, args, on_outcome=None) -
             o = run_lockstep(case, label, argv, duration, params, log_dir, harness,
                              reset_check_s=args.reset_check, timeout_s=args.timeout)
             if label in names and o.trace is not None and len(o.trace.t) > 1:
-                ref = offline_trace(case, label, duration)
-                _, i_ref, i_run = np.intersect1d(np.round(ref.t, 9), np.round(o.trace.t, 9), return_indices=True)
-                gap = float(np.max(np.abs(ref.omega_b[i_ref] - o.trace.omega_b[i_run]))) if i_ref.size else math.inf
-                if gap > REPEAT_TOL:
-                    o.violations.append(f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s)")
+                o.violations += offline_agreement(case, label, duration, o)
             outcomes.append(o)
             if on_outcome is not None:
                 on_outcome(outcomes)

@@ -15,7 +15,6 @@ from __future__ import annotations
 import gc
 import sys
 
-import drillstring_sim.ros  # noqa: F401 - first: one BLAS thread, set before numpy loads
 from drillstring_pid.registry import REGISTRY
 from drillstring_sim.core.errors import ParameterError
 

@@ -22,18 +22,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-if "numpy" not in sys.modules:
-    # One BLAS thread, as `drillstring simulate`, `sweep` and the nodes: the string runs' small matrix
-    # products gain nothing from threads, and their chattering bit makes the trajectory depend on the
-    # rounding, hence on the thread count.
-    for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(_name, "1")
 
 import numpy as np
 

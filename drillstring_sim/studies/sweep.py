@@ -34,12 +34,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-if "numpy" not in sys.modules:
-    # One BLAS thread, as `drillstring simulate` and the nodes: the string's small matrix products
-    # gain nothing from threads, which would only compete with the worker processes for the cores;
-    # and a string run's rounding (hence its chaotic stick-slip trajectory) depends on the count.
-    for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(_name, "1")
 
 import numpy as np
 import yaml
