@@ -756,6 +756,25 @@ def _md(text: str) -> str:
     return str(text).replace("|", "\\|")
 
 
+def _case_metrics_table(runs: Runs) -> list[str]:
+    """The report's table of every case's metrics (the unmodified runs)."""
+    lines = ["", "## Metrics of every case", "",
+              "| case | drive | first breakaway [s] | period [s] | stick fraction | stick phases after breakaway | "
+              "ω_b mean, last 30 s [rad/s] | settle [s] |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for (name, sets), (case, r) in sorted(runs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        if sets:
+            continue
+        m = case_metrics(case, r)
+        drive = case.controller if case.controller != "none" else (
+            f"{case.settings.drive_mode} {case.settings.open_loop_command:g}")
+        ts = settle_time(case, r) if case.controller == "pid" else None
+        lines.append(f"| {name} | {drive} | {_f(m['first_breakaway_s'])} | {_f(m['stick_slip_period_s'])} | "
+                     f"{m['stick_time_fraction']:.3f} | {resticks(r)} | {m['omega_b_mean_tail_rad_s']:.3f} | "
+                     f"{_f(ts)} |")
+    return lines
+
+
 def render_report(rows: list[Claim], sens: list[dict], runs: Runs, elapsed_s: float, figs: list[Path],
                   string_lines: list[str] | None = None) -> str:
     p = PlantParameters()
@@ -819,20 +838,7 @@ def render_report(rows: list[Claim], sens: list[dict], runs: Runs, elapsed_s: fl
                      f"{s['fig3_alpha_max_rad_s2']:.1f} / {s['fig3_alpha_min_rad_s2']:.1f} | "
                      f"{s['torque_drive_cycles']} | {s['table2_amplitude_rad']:.3f} | "
                      f"{s['fig13_T_fb_error_pct']:+.2f} |")
-    lines += ["", "## Metrics of every case", "",
-              "| case | drive | first breakaway [s] | period [s] | stick fraction | stick phases after breakaway | "
-              "ω_b mean, last 30 s [rad/s] | settle [s] |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for (name, sets), (case, r) in sorted(runs.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        if sets:
-            continue
-        m = case_metrics(case, r)
-        drive = case.controller if case.controller != "none" else (
-            f"{case.settings.drive_mode} {case.settings.open_loop_command:g}")
-        ts = settle_time(case, r) if case.controller == "pid" else None
-        lines.append(f"| {name} | {drive} | {_f(m['first_breakaway_s'])} | {_f(m['stick_slip_period_s'])} | "
-                     f"{m['stick_time_fraction']:.3f} | {resticks(r)} | {m['omega_b_mean_tail_rad_s']:.3f} | "
-                     f"{_f(ts)} |")
+    lines += _case_metrics_table(runs)
     lines += ["", "## Figures", ""]
     lines += [f"- [{f.name}]({f.name})" for f in figs]
     lines.append("")
