@@ -9,6 +9,8 @@ the same methods.  The plant node uses them, so ``joint_states`` is the same
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from drillstring_sim.core.integrator import advance, classify
@@ -42,6 +44,10 @@ class LumpedPlant:
         """θ_r, ω_r, θ_b, ω_b [rad, rad/s]."""
         return tuple(float(v) for v in state.x)
 
+    def finite(self, state) -> bool:
+        """Every angle and speed of ``state`` is finite (no overflow in the step)."""
+        return all(map(math.isfinite, state.x))
+
     def nodes(self, state) -> tuple[np.ndarray, np.ndarray]:
         """Every node's angle [rad] and speed [rad/s], top first: here the turntable and the bit."""
         tr, wr, tb, wb = state.x
@@ -73,6 +79,9 @@ class StringPlant:
 
     def top_and_bit(self, state) -> tuple[float, float, float, float]:
         return float(state.theta[0]), float(state.omega[0]), float(state.theta[-1]), float(state.omega[-1])
+
+    def finite(self, state) -> bool:
+        return bool(np.isfinite(state.theta).all() and np.isfinite(state.omega).all())
 
     def nodes(self, state) -> tuple[np.ndarray, np.ndarray]:
         return state.theta, state.omega

@@ -48,10 +48,6 @@ COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=R
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def _finite(x) -> bool:
-    return all(map(math.isfinite, x))
-
-
 def _stamp(msg_stamp, t: float) -> None:
     ns = int(round(t * 1e9))
     msg_stamp.sec, msg_stamp.nanosec = divmod(ns, 1_000_000_000)
@@ -439,9 +435,8 @@ class PlantNode(Node):
         t_new = self.t_base + (self.k + 1) * s.period_s
         try:
             new, _events = self.plant.advance(self.state, u, s.period_s)
-            top_and_bit = self.plant.top_and_bit(new)
-            bad = None if _finite(top_and_bit) and _finite(self.plant.nodes(new)[1]) else \
-                f"theta_r, omega_r, theta_b, omega_b = {top_and_bit}"
+            bad = None if self.plant.finite(new) else \
+                f"theta_r, omega_r, theta_b, omega_b = {self.plant.top_and_bit(new)}"
         except ArithmeticError as exc:  # overflow inside the step, or an event storm
             bad = f"{type(exc).__name__}: {exc}"
         if bad is not None:
