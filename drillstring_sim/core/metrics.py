@@ -152,6 +152,19 @@ def limit_cycle_amplitude(t, theta_br, omega_br, tail_s: float = 30.0) -> tuple[
     return (float(np.ptp(np.asarray(theta_br)[m]) / 2.0), float(np.ptp(np.asarray(omega_br)[m]) / 2.0))
 
 
+def motor_torque_metrics(T_m, theta_r, drive_mode: str) -> dict[str, float]:
+    """Peak and RMS motor torque [N·m] and the energy the motor delivered [J] over a run's samples.
+
+    Torque drive: ``T_m`` of sample i is the command held over (i-1, i]; velocity drive: the holding
+    torque varies within a period, so the energy is the trapezoidal rule over ``theta_r``.
+    """
+    T_m = np.asarray(T_m, dtype=float)
+    d_theta = np.diff(np.asarray(theta_r, dtype=float))
+    held = T_m[1:] if drive_mode == "torque" else 0.5 * (T_m[1:] + T_m[:-1])
+    return {"peak_torque_nm": float(np.max(np.abs(T_m))), "rms_torque_nm": float(np.sqrt(np.mean(T_m ** 2))),
+            "energy_j": float(np.sum(held * d_theta))}
+
+
 def summarize(t, omega_r, omega_b, theta_br, omega_br, stuck, *, setpoint_rad_s: float | None = None,
               band_rad_s: float = 0.3, window_s: float = 10.0, tail_s: float = 30.0) -> dict[str, float | None]:
     """The headline metrics of one run, as a flat dict (SI units in the keys)."""

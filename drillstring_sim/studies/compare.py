@@ -116,12 +116,7 @@ def trace_metrics(tr: Trace, setpoint: float | None, drive_mode: str = "torque")
         out["ssi_cumulative"] = float(c[-1]) if c.size else None
     else:
         out["ssi_last_window"] = out["ssi_cumulative"] = None
-    out["peak_torque_nm"] = float(np.max(np.abs(tr.T_m)))
-    out["rms_torque_nm"] = float(np.sqrt(np.mean(tr.T_m ** 2)))
-    d_theta = np.diff(tr.theta_r)
-    # torque drive: T_m of sample i is the command held over (i-1, i]
-    held = tr.T_m[1:] if drive_mode == "torque" else 0.5 * (tr.T_m[1:] + tr.T_m[:-1])
-    out["energy_j"] = float(np.sum(held * d_theta))
+    out.update(M.motor_torque_metrics(tr.T_m, tr.theta_r, drive_mode))
     return out
 
 

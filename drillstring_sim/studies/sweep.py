@@ -34,7 +34,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
 import numpy as np
 import yaml
 
@@ -42,7 +41,7 @@ from drillstring_pid.registry import REGISTRY, case_gains, make, make_batch
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
 from drillstring_sim.core.batch import METRICS, simulate_batch
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
-from drillstring_sim.core.metrics import summarize
+from drillstring_sim.core.metrics import motor_torque_metrics, summarize
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.plant import LUMPED_ONLY
 from drillstring_sim.core.string_integrator import simulate_string
@@ -123,7 +122,6 @@ def parse_values(spec: str, name: str) -> list:
 
 
 def parse_axis(text: str, controller: str) -> Axis:
-
     name, sep, spec = text.partition("=")
     name = name.strip()
     if not sep or not name:
@@ -263,13 +261,7 @@ def run_string(case, controller: str = "none", duration_s: float | None = None, 
     else:
         target = s.open_loop_command if s.drive_mode == "velocity" else None
     m = summarize(r.t, r.omega_r, r.omega_b, r.theta_br, r.omega_br, r.stuck, setpoint_rad_s=target)
-    T_m, dtheta = r.T_m, np.diff(r.theta_r)
-    if s.drive_mode == "torque":  # T_m of sample i is the command held over (i-1, i]
-        energy = float(np.sum(T_m[1:] * dtheta))
-    else:  # the holding torque varies: trapezoidal rule
-        energy = float(np.sum(0.5 * (T_m[1:] + T_m[:-1]) * dtheta))
-    m.update(peak_torque_nm=float(np.max(np.abs(T_m))), rms_torque_nm=float(np.sqrt(np.mean(T_m * T_m))),
-             energy_j=energy, events=float(len(r.events)))
+    m.update(motor_torque_metrics(r.T_m, r.theta_r, s.drive_mode), events=float(len(r.events)))
     out = {key: math.nan if m.get(key) is None else float(m[key]) for key in METRICS}
     out["failed"] = False
     return out
