@@ -291,23 +291,20 @@ class Monitor:
     def count_publishers(self, topic: str) -> int:
         return self.node.count_publishers(topic)
 
-    def call_trigger(self, service: str, timeout: float) -> tuple[bool, str]:
+    def call_trigger(self, service: str, timeout: float, done_if=None) -> tuple[bool, str]:
+        """Call an idempotent Trigger service of a node (a lost answer makes it send again); ``done_if()``
+        true ends the wait as a success without an answer."""
         from std_srvs.srv import Trigger
 
-        client = self.clients[service]
-        if True:
-            deadline = time.monotonic() + timeout
-            while not client.service_is_ready():
-                if time.monotonic() > deadline:
-                    return False, f"service {service} not available"
-                time.sleep(0.02)
-            future = client.call_async(Trigger.Request())
-            while not future.done():
-                if time.monotonic() > deadline:
-                    return False, f"no answer from {service}"
-                time.sleep(0.01)
-            res = future.result()
-            return res.success, res.message
+        from drillstring_sim.ros import service_call
+
+        result = service_call.call(self.clients[service], Trigger.Request(), timeout,
+                                   done_if=done_if)
+        if result.answered:
+            return result.response.success, result.response.message
+        if result.reason == "done":
+            return True, "done without an answer"
+        return False, f"{result.reason} from {service}" if result.sent else f"service {service} not available"
 
     def arrays(self):
         import numpy as np
@@ -510,16 +507,15 @@ def _node_argv(exe: str, params_file: Path, params: dict) -> list[str]:
     return argv
 
 
-def start_plant(monitor: "Monitor", attempts: int = 3, timeout_s: float = 10.0) -> None:
-    """Resume the paused plant. Under load the plant's answer can be lost (the middleware had not matched
-    this client's response reader yet: the plant logs 'failed to send response'); the call is idempotent,
-    so it is repeated, and a plant whose states already flow has started whatever its answer said."""
-    message = ""
-    for _ in range(attempts):
-        ok, message = monitor.call_trigger(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", timeout_s)
-        if ok or monitor.last is not None or monitor.diagnostics.get("paused") == "false":
-            return
-    raise RunError(f"could not start the plant: {message}")
+def start_plant(monitor: "Monitor", timeout_s: float = 30.0) -> None:
+    """Resume the paused plant (the call is sent again while its answer is lost under load; a plant whose
+    states already flow has started whatever its answer said)."""
+    def running() -> bool:
+        return monitor.last is not None or monitor.diagnostics.get("paused") == "false"
+
+    ok, message = monitor.call_trigger(f"{ifc.NAMESPACE}/{ifc.PLANT_NODE}/resume", timeout_s, done_if=running)
+    if not (ok or running()):
+        raise RunError(f"could not start the plant: {message}")
 
 
 def _waits(d: dict) -> str:

@@ -279,14 +279,11 @@ class Harness:
         return Trace(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], arr[:, 5])
 
     def call(self, name: str, timeout: float = 10.0) -> bool:
-        client = self.clients[name]
-        if not client.wait_for_service(timeout_sec=timeout):
-            return False
-        future = client.call_async(self._Trigger.Request())
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        return bool(future.done() and future.result() is not None and future.result().success)
+        """Call the plant's idempotent Trigger service ``name`` (sent again while its answer is lost)."""
+        from drillstring_sim.ros import service_call
+
+        result = service_call.call(self.clients[name], self._Trigger.Request(), timeout)
+        return result.answered and bool(result.response.success)
 
     def close(self):
         self._stop.set()

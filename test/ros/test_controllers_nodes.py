@@ -125,6 +125,7 @@ def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
     from drillstring_pid.controllers import ZTorque, ZTorqueGains
     from drillstring_sim.core.parameters import PlantParameters
     from drillstring_sim.core.simulation import simulate
+    from drillstring_sim.ros import service_call
 
     states = {}
     probe = Probe(lambda t, w_b: states.__setitem__(round(t, 6), w_b), 1000)
@@ -141,9 +142,10 @@ def test_plant_pause_longer_than_timeout_keeps_the_loop_exact(tmp_path):
             quiet_until = time.monotonic() + 1.0  # > state_timeout_s: a silent plant would have frozen it
             spin_until(lambda: time.monotonic() > quiet_until, 10, "1 s of pause")
             assert "integrator frozen" not in procs.log("ctrl"), procs.log("ctrl")
-            assert resume.wait_for_service(timeout_sec=10.0)
-            fut = resume.call_async(Trigger.Request())
-            spin_until(fut.done, 10, "resume")
+            paused_at = max(states)
+            result = service_call.call(resume, Trigger.Request(), 10.0, done_if=lambda: max(states) > paused_at,
+                                       pump=lambda s: probe.ex.spin_once(timeout_sec=s))
+            assert result.answered or result.reason == "done", f"resume: {result.reason}"
             spin_until(lambda: max(states) >= 6.0, 60, "6 s of simulated time")
     finally:
         probe.close()

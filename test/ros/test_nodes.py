@@ -106,13 +106,17 @@ class Listener:
             by_t[round(r[0] * 1e9)] = r
         return np.array([by_t[k] for k in sorted(by_t)])
 
-    def call(self, service: str, srv_type, request, timeout: float = 10.0):
+    def call(self, service: str, srv_type, request, timeout: float = 10.0, resend_after_s: float | None = 2.0,
+             done_if=None):
+        """The answer of ``service``; an idempotent request is sent again while its answer is lost. A request
+        that must act once passes ``resend_after_s=None`` and ``done_if`` (it acted: no answer needed, None)."""
+        from drillstring_sim.ros import service_call
+
         client = self.node.create_client(srv_type, service)
         try:
-            wait_for(lambda: client.service_is_ready(), timeout, what=f"service {service}")
-            future = client.call_async(request)
-            wait_for(future.done, timeout, what=f"answer of {service}")
-            return future.result()
+            result = service_call.call(client, request, timeout, resend_after_s, done_if)
+            assert result.answered or result.reason == "done", f"{result.reason}: {service}"
+            return result.response
         finally:
             self.node.destroy_client(client)
 
@@ -315,11 +319,13 @@ def test_pause_step_resume_reset_services(tmp_path):
         with Processes(env, tmp_path) as procs:
             procs.start("plant", plant_argv("clock_mode:=realtime", "rate_hz:=100.0", "start_paused:=true",
                                             "step_periods:=7", params_file=None))
-            r = listener.call(f"{plant}/step", Trigger, Trigger.Request())
-            assert r.success, r.message
-            wait_for(lambda: abs(listener.last_t() - 0.07) < 1e-9, 10.0, what="7 periods stepped")
-            r = listener.call(f"{plant}/step", Trigger, Trigger.Request())
-            wait_for(lambda: abs(listener.last_t() - 0.14) < 1e-9, 10.0, what="7 more periods")
+            stepped_to = {t: (lambda t=t: abs(listener.last_t() - t) < 1e-9) for t in (0.07, 0.14)}
+            r = listener.call(f"{plant}/step", Trigger, Trigger.Request(), resend_after_s=None,
+                              done_if=stepped_to[0.07])
+            assert r is None or r.success, r.message
+            wait_for(stepped_to[0.07], 10.0, what="7 periods stepped")
+            listener.call(f"{plant}/step", Trigger, Trigger.Request(), resend_after_s=None, done_if=stepped_to[0.14])
+            wait_for(stepped_to[0.14], 10.0, what="7 more periods")
             assert listener.array()[-1, 0] == pytest.approx(0.14, abs=1e-9)
             assert listener.call(f"{plant}/resume", Trigger, Trigger.Request()).success
             wait_for(lambda: listener.last_t() > 1.0, 10.0, what="running after resume")

@@ -37,24 +37,32 @@ class Client:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
         self.node = Node("player_test_client", context=self.ctx)
+        self.clients = {}
 
-    def call(self, srv_type, name, request, timeout=20.0):
+    def call(self, srv_type, name, request, timeout=20.0, resend_after_s=2.0):
+        """The answer of ``name``; a request whose answer is lost is sent again, unless ``resend_after_s`` is
+        None (``play_next`` acts once per request). One client per service, kept: matched once."""
         from rclpy.executors import SingleThreadedExecutor
 
-        client = self.node.create_client(srv_type, name)
-        assert client.wait_for_service(timeout_sec=timeout), f"service {name} not available"
-        future = client.call_async(request)
+        from drillstring_sim.ros import service_call
+
+        if name not in self.clients:
+            self.clients[name] = self.node.create_client(srv_type, name)
+        client = self.clients[name]
         ex = SingleThreadedExecutor(context=self.ctx)
         ex.add_node(self.node)
-        ex.spin_until_future_complete(future, timeout_sec=timeout)
-        ex.remove_node(self.node)
-        assert future.done(), f"{name}: no answer"
-        return future.result()
+        try:
+            result = service_call.call(client, request, timeout, resend_after_s,
+                                       pump=lambda s: ex.spin_once(timeout_sec=s))
+        finally:
+            ex.remove_node(self.node)
+        assert result.answered, f"{name}: {result.reason}"
+        return result.response
 
-    def trigger(self, name):
+    def trigger(self, name, resend_after_s=2.0):
         from std_srvs.srv import Trigger
 
-        return self.call(Trigger, name, Trigger.Request())
+        return self.call(Trigger, name, Trigger.Request(), resend_after_s=resend_after_s)
 
     def set_rate(self, value):
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -97,7 +105,7 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
                      what="recorders subscribed to the player's topics")
             assert not client.set_rate(-1.0).successful  # rejected, running value stays
             for _ in range(3):  # while paused: one message per call
-                assert client.trigger("/drillstring/player/play_next").success
+                assert client.trigger("/drillstring/player/play_next", resend_after_s=None).success
 
             def on_disk(live=out / "replayed_0.mcap", topic=VEL) -> int:  # messages in a recorder's
                 _, channels, messages, _, _ = bag_module._salvage_records(live)  # unfinished file (flushed
