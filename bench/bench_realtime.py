@@ -87,12 +87,10 @@ class Diagnostics:
     def reset_statistics(self):
         from std_srvs.srv import Trigger
 
-        future = self.reset_client.call_async(Trigger.Request())
-        deadline = time.monotonic() + 10
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise RuntimeError("no answer from /drillstring/plant/reset_statistics")
-            time.sleep(0.01)
+        from drillstring_sim.ros import service_call
+
+        if not service_call.call(self.reset_client, Trigger.Request(), 10.0).answered:  # sent again if lost
+            raise RuntimeError("no answer from /drillstring/plant/reset_statistics")
 
     def close(self):
         self.stop = True

@@ -19,7 +19,6 @@ import os
 import re
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -90,14 +89,18 @@ class Trigger:
         from rclpy.executors import SingleThreadedExecutor
         from std_srvs.srv import Trigger as T
 
+        from drillstring_sim.ros import service_call
+
         c = self.node.create_client(T, name)
-        assert c.wait_for_service(timeout_sec=30), name
-        fut = c.call_async(T.Request())
         ex = SingleThreadedExecutor(context=self.ctx)
         ex.add_node(self.node)
-        ex.spin_until_future_complete(fut, timeout_sec=10)
-        ex.remove_node(self.node)
-        return fut.result().message
+        try:  # pause and resume are idempotent: a lost answer is asked again
+            result = service_call.call(c, T.Request(), 30.0, pump=lambda s: ex.spin_once(timeout_sec=s))
+        finally:
+            ex.remove_node(self.node)
+            self.node.destroy_client(c)
+        assert result.answered, f"{name}: {result.reason}"
+        return result.response.message
 
     def close(self):
         self.node.destroy_node()
@@ -165,7 +168,7 @@ def bench_throughput(work: Path) -> None:
             with Processes(ros_env(), log_dir=work) as procs:
                 rec = procs.start("recorder", [executable("recorder"), "-o", str(out), "--executor", executor,
                                                "--topics", *[f"/drillstring/bench/t{i}" for i in range(10)]])
-                pub = procs.start("pub", [sys.executable, "-c", BLASTER, str(rate), "5", "10"])
+                procs.start("pub", [sys.executable, "-c", BLASTER, str(rate), "5", "10"])
                 wait_for(lambda: "sent" in procs.log("pub"), 90, what="publisher done")
                 settle(out)
                 rec.send_signal(signal.SIGINT)

@@ -48,11 +48,11 @@ def resume_plant(env: dict) -> None:
 
     code = ("import rclpy, sys\n"
             "from std_srvs.srv import Trigger\n"
+            "from drillstring_sim.ros import service_call\n"
             "rclpy.init(); n = rclpy.create_node('bench_resume')\n"
             "c = n.create_client(Trigger, '/drillstring/plant/resume')\n"
-            "assert c.wait_for_service(timeout_sec=20), 'no resume service'\n"
-            "f = c.call_async(Trigger.Request()); rclpy.spin_until_future_complete(n, f, timeout_sec=20)\n"
-            "assert f.result() is not None and f.result().success, f.result()\n")
+            "r = service_call.call(c, Trigger.Request(), 20.0, pump=lambda s: rclpy.spin_once(n, timeout_sec=s))\n"
+            "assert r.answered and r.response.success, r\n")
     subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=60)
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -32,7 +33,8 @@ import numpy as np
 from drillstring_pid.controllers import first_mode_rad_s, pipe_impedance
 from drillstring_sim.core import metrics
 from drillstring_sim.studies.cases import load_case, parse_set
-from drillstring_sim.cli.args import ArgumentParser, output_dir
+from drillstring_sim.cli.args import ArgumentParser, number, output_dir
+from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.studies.offline import case_metrics, simulate_case
 from drillstring_sim.core.parameters import PlantParameters
 
@@ -77,17 +79,50 @@ class Claim:
     required: bool = False
 
 
+def _simulate(name: str, sets: tuple[str, ...]):
+    case = load_case(name, parse_set(list(sets)))
+    return case, simulate_case(case)
+
+
 class Runs:
-    """Simulates each (case, overrides) once and keeps the result."""
+    """Simulates each (case, overrides) once and keeps the result.
+
+    :meth:`prefetch` starts runs on worker processes; :meth:`get` then waits for them (a run is the same
+    wherever it ran: one process, one BLAS thread, the same numbers).
+    """
 
     def __init__(self) -> None:
         self._cache: dict = {}
+        self._pending: dict = {}
+        self._pool = None
+
+    def prefetch(self, keys, workers: int) -> None:
+        """Start the runs ``keys`` ((name, sets) pairs) on ``workers`` processes (none for ``workers`` <= 1)."""
+        if workers <= 1:
+            return
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        for name, sets in keys:
+            if (name, sets) not in self._cache:
+                self._pending[(name, sets)] = self._pool.submit(_simulate, name, sets)
+
+    def close(self) -> None:
+        """Stop the worker processes (runs not yet asked for are dropped)."""
+        if self._pool is not None:
+            for future in self._pending.values():
+                future.cancel()
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        self._pending.clear()
 
     def get(self, name: str, *sets: str):
         key = (name, sets)
         if key not in self._cache:
-            case = load_case(name, parse_set(list(sets)))
-            self._cache[key] = (case, simulate_case(case))
+            pending = self._pending.pop(key, None)
+            self._cache[key] = pending.result() if pending is not None else _simulate(name, sets)
         return self._cache[key]
 
     def __len__(self) -> int:
@@ -371,6 +406,11 @@ CYCLE_MERGE_PERIODS = 0.5
 SETTLE_PERIODS = 2.0
 #: Upper edge of the band searched for the surface torque's dominant frequency [Hz].
 TORQUE_BAND_HZ = 1.0
+
+
+def string_keys() -> list[tuple[str, tuple[str, ...]]]:
+    """The :class:`Runs` keys of the string table's runs (every string case with every controller)."""
+    return [(name, (f"controller={ctrl}",)) for name in STRING_CASES for ctrl in STRING_CONTROLLERS]
 
 
 def string_run(runs: Runs, name: str, controller: str):
@@ -847,17 +887,23 @@ def render_report(rows: list[Claim], sens: list[dict], runs: Runs, elapsed_s: fl
     return "\n".join(lines)
 
 
-def reproduce(out: Path) -> tuple[list[Claim], Path]:
-    """Run everything, write the report, JSON and figures into ``out``; returns (claims, report path)."""
+def reproduce(out: Path, workers: int = 1) -> tuple[list[Claim], Path]:
+    """Run everything, write the report, JSON and figures into ``out``; returns (claims, report path).
+
+    With ``workers`` > 1 the string runs (most of the work) run on that many processes meanwhile."""
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     runs = Runs()
-    rows = claims(runs)
-    sens = gamma_sensitivity(runs)
-    figs = figures(runs, out)
-    string_rows = string_study(runs)
-    verdicts = string_verdicts(string_rows)
-    string_figs = string_figures(runs, out)
+    try:
+        runs.prefetch(string_keys(), workers)
+        rows = claims(runs)
+        sens = gamma_sensitivity(runs)
+        figs = figures(runs, out)
+        string_rows = string_study(runs)
+        verdicts = string_verdicts(string_rows)
+        string_figs = string_figures(runs, out)
+    finally:
+        runs.close()
     elapsed = time.perf_counter() - start
     report = out / "report.md"
     report.write_text(render_report(rows, sens, runs, elapsed, figs,
@@ -876,9 +922,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "and one PNG per paper figure (fig2.png ... fig16.png).",
         epilog="Only report.md, claims.json, fig2.png ... fig16.png and string-ndof-long.png, string-ndof-short.png "
                "in DIR are (over)written; nothing else there is touched. Example: drillstring reproduce --out out   "
-               "(takes about half a minute: the controllers on the N-element string take most of it)",
+               "(takes 10-30 s: the controllers on the N-element string take most of it, on --workers processes)",
     )
     ap.add_argument("--out", type=output_dir, metavar="DIR", default="out", help="output directory (default: out)")
+    ap.add_argument("--workers", type=number(integer=True), default=os.cpu_count() or 1, metavar="N",
+                    help="processes for the N-element string runs, beside the main one (default: the CPU "
+                         "count, here %(default)s; 1: everything in this process). The results do not "
+                         "depend on it")
     ap.add_argument("--strict", action="store_true",
                     help=f"exit 1 if a required claim does not hold (required claims: {REQUIRED}; marked "
                          "(required) in the report). Deviations are always reported")
@@ -887,7 +937,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
-    rows, report = reproduce(Path(args.out))
+    if args.workers < 1:
+        raise ParameterError(f"--workers {args.workers}: must be >= 1")
+    rows, report = reproduce(Path(args.out), args.workers)
     bad = [r for r in rows if r.holds is False]
     failed_required = [r for r in bad if r.required]
     print(f"{sum(1 for r in rows if r.holds)} of {len(rows)} claims hold "

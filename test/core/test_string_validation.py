@@ -186,7 +186,7 @@ def test_the_exponential_scheme_converges_to_the_2dof_core_on_fig12(fig12):
                                  controller=PID(case.pid), dt=s.period_s, max_step=h)
         devs[h] = deviation(string, core)
         assert np.array_equal(string.stuck, core.stuck)
-    print(f"\nfig12, N = 1, exponential vs the core, both at sub-step h: " +
+    print("\nfig12, N = 1, exponential vs the core, both at sub-step h: " +
           ", ".join(f"{d:.2e} (h = {h:g} s)" for h, d in devs.items()))
     assert devs[0.01] < 1e-8 and devs[0.0025] < devs[0.01] / 20  # both 4th order: the gap falls ~ h^4
 

@@ -106,6 +106,32 @@ def test_bad_out_is_one_line_exit_2(tmp_path):
     assert blocker.read_text() == "keep me\n"
 
 
+@pytest.mark.parametrize("value", ["0", "-2", "two"])
+def test_bad_workers_is_one_line_exit_2(tmp_path, value):
+    proc = cli("reproduce", "--out", str(tmp_path / "o"), "--workers", value)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert "--workers" in proc.stderr and value in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_runs_on_worker_processes_equal_runs_in_this_one():
+    from drillstring_sim.studies.reproduce import Runs
+
+    keys = [("fig12", ("duration_s=20",)), ("fig12", ("duration_s=20", "controller=ztorque"))]
+    here, there = Runs(), Runs()
+    try:
+        there.prefetch(keys, workers=2)
+        assert len(there._pending) == 2
+        for name, sets in keys:
+            (case_a, a), (case_b, b) = here.get(name, *sets), there.get(name, *sets)
+            assert case_a == case_b and a.t.size == b.t.size > 1000
+            for field in ("omega_r", "omega_b", "T_m", "stuck"):
+                assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    finally:
+        there.close()
+    assert not there._pending and there._pool is None
+
+
 def test_help_describes_the_outputs():
     proc = cli("reproduce", "--help")
     assert proc.returncode == 0
