@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.drillstring-installed
 OUT    ?= out
 
-.PHONY: setup run reproduce test bench clean
+.PHONY: setup run reproduce test test-core bench clean
 
 setup: $(STAMP)
 
@@ -37,6 +37,10 @@ reproduce: setup
 
 test: setup
 	$(BIN)/python -m pytest -q test
+
+# For contributors: the core, the file formats and the command line, no ROS node, on every core.
+test-core: setup
+	$(BIN)/python -m pytest -q -m "not ros" -n auto --dist loadfile test
 
 bench: setup
 	$(BIN)/python bench/run_all.py

@@ -195,9 +195,10 @@ def test_interrupted_sweep_keeps_finished_runs(tmp_path):
         return list(csv.DictReader(open(csv_path))) if csv_path.exists() else []
 
     with Processes(ros_env(), log_dir=tmp_path) as procs:
-        # 600 s per run (~0.2 s of CPU each): the 7 runs after the first cannot all finish before the SIGINT
+        # 120 s per run (about 1 s of CPU each, one run per chunk): the 7 runs after the first cannot all
+        # finish before the SIGINT
         proc = procs.start("sweep", [executable("drillstring"), "sweep", "fig12", "--grid", "K_i=10:60:8",
-                                     "--duration", "600", "--workers", "1", "--chunk-runs", "1", "--no-progress",
+                                     "--duration", "120", "--workers", "1", "--chunk-runs", "1", "--no-progress",
                                      "--out", str(out)])
         wait_for(lambda: any(r["status"] == "ok" for r in rows()), 120, interval=0.05, what="a finished run")
         proc.send_signal(signal.SIGINT)
