@@ -21,6 +21,7 @@ from drillstring_pid.registry import entry
 from drillstring_pid.ros.controller_node import (NODE_PARAMETERS, SHOWN, check_node_parameters, executable,
                                                  node_parameter_defaults)
 from drillstring_sim import interfaces as ifc
+from drillstring_sim.core.clock import stamp_seconds
 from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.schema import defaults, parse_infinity, specs
 from drillstring_sim.ros.descriptors import declare, log_rejections
@@ -152,7 +153,7 @@ class ControllerNode(Node):
         except IndexError:
             self.bad_states += 1
             return
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t = stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
         if not (math.isfinite(w_r) and math.isfinite(w_b) and (self._speeds_only or math.isfinite(T_m))):
             self.bad_states += 1
             self.get_logger().warning(f"non-finite state at t={t:.6f} s ignored", throttle_duration_sec=5.0)

@@ -33,6 +33,7 @@ from pathlib import Path
 
 from drillstring_pid.registry import REGISTRY
 from drillstring_sim import interfaces as ifc
+from drillstring_sim.core.clock import stamp_ns
 from drillstring_sim.studies.cases import CONTROLLERS as CASE_CONTROLLERS
 from drillstring_sim.studies.cases import case_names, load_case, parse_set
 from drillstring_sim.core.errors import ConfigError, DrillstringError, ParameterError
@@ -263,7 +264,7 @@ class Monitor:
             except ValueError:
                 return
         r, b = self.index
-        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        ns = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
         row = (ns * 1e-9, m.position[r], m.velocity[r], m.position[b], m.velocity[b], m.effort[r], m.effort[b])
         self.rows[ns] = row  # a re-published stamp (lockstep handshake) keeps the last
         self.last = row

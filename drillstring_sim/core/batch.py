@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from drillstring_sim.core.clock import controller_times
 from drillstring_sim.core.friction import friction_law_columns, slip_margin, stick_margin
 from drillstring_sim.core.integrator import IntegratorState, advance, classify
 from drillstring_sim.core.model import DRIVE_MODES
@@ -330,6 +331,7 @@ def simulate_batch(cases, duration_s: float | None = None, controller=None, setp
         setpoint = None
     metrics = StreamingMetrics(len(cases), n_steps + 1, dt, setpoint=setpoint,
                                held_torque=s0.drive_mode == "torque")
+    times = controller_times(n_steps + 1, dt)  # the controller's time, as the nodes' stamps read
     for i in range(n_steps + 1):
         t = i * dt
         # outputs of sample i; in torque drive T_m is the command held since sample i-1
@@ -338,7 +340,7 @@ def simulate_batch(cases, duration_s: float | None = None, controller=None, setp
         if i == n_steps:
             break
         if closed:
-            u = np.asarray(controller.update(t, omega_r, omega_b, T_m), dtype=float)
+            u = np.asarray(controller.update(times[i], omega_r, omega_b, T_m), dtype=float)
             bad = ~np.isfinite(u)
             if bad.any():
                 plant.failed |= bad

@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from drillstring_sim.core.clock import controller_times
 from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.integrator import Stepper, classify
 from drillstring_sim.core.model import DRIVE_MODES, PlantOutputs, make_outputs, output_columns
@@ -97,6 +98,7 @@ def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "t
     step = Stepper(params, drive_mode, max_step).step
     measure = make_outputs(params, drive_mode)
     from_speeds = controller.update if getattr(controller, "speeds_only", False) else None
+    times = controller_times(n, dt) if controller is not None else None  # as the nodes' stamps read
     isfinite = math.isfinite
     # The loop keeps only what it cannot recompute: the state and the input in
     # force at each instant, and where each phase run starts; the derived
@@ -106,7 +108,7 @@ def simulate(params: PlantParameters, duration_s: float, *, drive_mode: str = "t
     events = []
     for i in range(n):
         if controller is not None:  # the outputs at t = i·dt, the command held over the period
-            t = i * dt
+            t = times[i]
             if from_speeds is not None:
                 u = from_speeds(t, x[1], x[3])
             else:

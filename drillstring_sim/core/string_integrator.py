@@ -68,6 +68,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drillstring_sim.core.clock import controller_times
 from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.friction import at_rest, breakaway_direction, friction_law, slip_friction, sticks
 from drillstring_sim.core.integrator import REVERSAL, SLIP, STICK, locate_event
@@ -856,9 +857,10 @@ def simulate_string(model: StringModel, duration_s: float, *, drive_mode: str = 
     step = stepper.step
     from_speeds = controller.update if getattr(controller, "speeds_only", False) else None
     states, inputs, phases, events = [x], [u], [(stuck, direction)], []
+    times = controller_times(n, dt) if controller is not None else None  # as the nodes' stamps read
     for i in range(n):
         if controller is not None:
-            ti = i * dt
+            ti = times[i]
             # the outputs as a node publishes them (StringStepper.outputs), so a node and this loop agree
             y = stepper._observe([x], np.array([stuck]), np.array([direction]), np.array([u], dtype=float))
             if from_speeds is not None:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from drillstring_sim import interfaces
 from drillstring_sim.cli.args import ArgumentParser
+from drillstring_sim.core.clock import stamp_ns
 from drillstring_sim.core.errors import ConfigError, ParameterError
 
 STAMPLESS_TOPICS = {
@@ -45,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+    return stamp_ns(stamp.sec, stamp.nanosec)
 
 
 def convert(bag, out, *, force: bool = False, flush_every: int = 50_000) -> dict:

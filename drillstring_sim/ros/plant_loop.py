@@ -27,19 +27,11 @@ import bisect
 import itertools
 import math
 
-NS = 1_000_000_000
+
 JITTER_BIN_S = 10e-6
 JITTER_BINS = 2000  # 10 µs bins up to 20 ms (beyond: counted in the last bin, the maximum kept exactly)
 
 IGNORED_KINDS = ("repeat", "stale", "future", "unpaired")
-
-
-def stamp_ns(sec: int, nanosec: int) -> int:
-    return int(sec) * NS + int(nanosec)
-
-
-def time_to_ns(t: float) -> int:
-    return int(round(t * 1e9))
 
 
 class Lockstep:

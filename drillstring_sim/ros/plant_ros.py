@@ -27,8 +27,8 @@ from drillstring_sim.core.errors import ParameterError
 from drillstring_sim.core.plant import LUMPED_ONLY, make_plant, string_of
 from drillstring_sim.core.string_model import StringParameters
 from drillstring_sim.core.parameters import PlantParameters
-from drillstring_sim.ros.plant_loop import (DurationHistogram, LatestCommand, Lockstep, LoopStatistics, PacingSchedule,
-                                        stamp_ns, time_to_ns)
+from drillstring_sim.core.clock import NS, stamp_ns, time_to_ns
+from drillstring_sim.ros.plant_loop import DurationHistogram, LatestCommand, Lockstep, LoopStatistics, PacingSchedule
 from drillstring_sim.core.plant_settings import PlantSettings
 from drillstring_sim.core.schema import defaults, specs
 from drillstring_sim.ros.descriptors import declare, log_rejections
@@ -49,8 +49,7 @@ COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=R
 
 
 def _stamp(msg_stamp, t: float) -> None:
-    ns = int(round(t * 1e9))
-    msg_stamp.sec, msg_stamp.nanosec = divmod(ns, 1_000_000_000)
+    msg_stamp.sec, msg_stamp.nanosec = divmod(time_to_ns(t), NS)
 
 
 class PlantNode(Node):

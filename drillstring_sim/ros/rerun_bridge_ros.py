@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
 from drillstring_sim import interfaces
+from drillstring_sim.core.clock import stamp_ns
 from drillstring_sim.core.schema import defaults, specs
 from drillstring_sim.ros.descriptors import declare, log_rejections
 from drillstring_sim.ros.rerun_bridge import (STAMPLESS_TOPICS, FlushPolicy, RerunBridgeParameters,
@@ -147,7 +148,7 @@ class RerunBridge(Node):
     def _on_joint_state(self, msg, info):
         self.received += 1
         stamp = msg.header.stamp
-        ok = self.assembler.joint_state(stamp.sec * 1_000_000_000 + stamp.nanosec, info["source_timestamp"],
+        ok = self.assembler.joint_state(stamp_ns(stamp.sec, stamp.nanosec), info["source_timestamp"],
                                         msg.name, msg.position, msg.velocity, msg.effort)
         if not ok and not self._warned_js:
             self._warned_js = True
@@ -158,7 +159,7 @@ class RerunBridge(Node):
     def _on_string_state(self, msg, info):
         self.received += 1
         stamp = msg.header.stamp
-        ok = self.strings.state(stamp.sec * 1_000_000_000 + stamp.nanosec, msg.name, msg.position, msg.velocity)
+        ok = self.strings.state(stamp_ns(stamp.sec, stamp.nanosec), msg.name, msg.position, msg.velocity)
         if not ok and not self._warned_string:
             self._warned_string = True
             self.get_logger().warning(

@@ -51,6 +51,7 @@ import yaml
 from drillstring_pid.registry import REGISTRY, case_gains, make
 from drillstring_sim.studies.cases import NAMESPACE, case_names, load_case, parse_set
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
+from drillstring_sim.core.clock import stamp_seconds
 from drillstring_sim.core.errors import ConfigError, ParameterError
 from drillstring_sim.ros.supervision import popen, stop
 from drillstring_sim import interfaces as ifc
@@ -250,7 +251,7 @@ class Harness:
         end = len(raw)
         for data in raw[self._pos:end]:
             msg = deserialize_message(data, self._JointState)
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            t = stamp_seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
             try:
                 names = list(msg.name)
                 ir, ib = names.index(ifc.JOINT_NAMES[0]), names.index(ifc.JOINT_NAMES[1])
@@ -583,30 +584,16 @@ def main(argv: list[str]) -> int:
     return 0 if all(not o.violations for o in outcomes) else 1
 
 
-#: string cases: the lockstep run must equal the offline run over this first stretch [s].  The controller
-#: nodes take their time from the stamps (integer ns), which round differently from the offline k·dt in
-#: the last bit; the string's chattering bit amplifies that over tens of seconds (measured on ndof-long:
-#: past 1e-9 rad/s after 24 s with the stiff PI, 38 s with Z-Torque, > 100 s with the PID).
-STRING_AGREEMENT_S = 20.0
-
-
 def offline_agreement(case, label: str, duration: float, o: "Outcome") -> list[str]:
-    """Violations (and notes on ``o``) from comparing the lockstep trace with the offline core run."""
+    """Violations from comparing the lockstep trace with the offline core run (equal to round-off: the
+    offline loop hands the controller the time its stamps carry, as the node does)."""
     ref = offline_trace(case, label, duration)
     _, i_ref, i_run = np.intersect1d(np.round(ref.t, 9), np.round(o.trace.t, 9), return_indices=True)
     if not i_ref.size:
         return ["lockstep run differs from the offline core run (no common sample)"]
-    diff = np.abs(ref.omega_b[i_ref] - o.trace.omega_b[i_run])
-    horizon = STRING_AGREEMENT_S if case.string is not None else math.inf
-    early = ref.t[i_ref] <= horizon + 1e-9
-    gap = float(np.max(diff[early]))
+    gap = float(np.max(np.abs(ref.omega_b[i_ref] - o.trace.omega_b[i_run])))
     if gap > REPEAT_TOL:
-        return [f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s"
-                + (f" in the first {horizon:g} s)" if math.isfinite(horizon) else ")")]
-    later = float(np.max(diff[~early])) if (~early).any() else 0.0
-    if later > REPEAT_TOL:
-        o.notes.append(f"equals the offline run for {horizon:g} s, then departs from it by up to {later:.3g} rad/s "
-                       f"(the chaotic string amplifies last-bit differences of the controller's stamp times)")
+        return [f"lockstep run differs from the offline core run (max |Δω_b| {gap:.3g} rad/s)"]
     return []
 
 
