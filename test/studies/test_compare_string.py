@@ -43,14 +43,17 @@ def test_lockstep_compare_on_the_string_conforms(tmp_path):
     # the working tree's harness (python -m), the installed plant and controller nodes
     out = tmp_path / "out"
     with Processes(ros_env(), log_dir=tmp_path) as procs:
+        # 60 s: long enough for the chaotic string to turn a last-bit difference between the nodes'
+        # stamp times and the offline loop's into a visible one (0.46 rad/s with Z-Torque)
         proc = procs.start("compare", [sys.executable, "-m", "drillstring_sim.cli.main", "compare", "ndof-short",
-                                       *SHORT, "--controllers", "stiff-pi,ztorque", "--out", str(out)], cwd=REPO)
-        wait_for(lambda: proc.poll() is not None, 120.0, interval=0.1, what="drillstring compare to finish")
+                                       "--set", "n_elements=20", "--duration", "60",
+                                       "--controllers", "stiff-pi,ztorque", "--out", str(out)], cwd=REPO)
+        wait_for(lambda: proc.poll() is not None, 240.0, interval=0.1, what="drillstring compare to finish")
         log = procs.log("compare")
     assert proc.returncode == 0, log
     rows = rows_of(out)
     assert set(rows) == {"stiff-pi", "ztorque"}
-    # conformance includes: the lockstep run equals the offline string run to 1e-9 rad/s
+    # conformance includes: the lockstep run equals the offline string run to 1e-9 rad/s, the whole run
     assert all(r["conformance"] == "ok" for r in rows.values()), log
     params = (out / "params.yaml").read_text()
     assert "model: string" in params and "n_elements: 20" in params
