@@ -104,16 +104,17 @@ def test_timing_clock_pause_resume_and_rate_change(tmp_path, monkeypatch):
                      and procs.log("recorder_sim").count("Subscribed to topic") == 2, 60,
                      what="recorders subscribed to the player's topics")
             assert not client.set_rate(-1.0).successful  # rejected, running value stays
-            for _ in range(3):  # while paused: one message per call
-                assert client.trigger("/drillstring/player/play_next", resend_after_s=None).success
 
             def on_disk(live=out / "replayed_0.mcap", topic=VEL) -> int:  # messages in a recorder's
                 _, channels, messages, _, _ = bag_module._salvage_records(live)  # unfinished file (flushed
                 return sum(1 for m in messages if channels[m.channel_id].topic == topic)  # every 0.25 s)
 
-            # the sim-time recorder has /clock (its stamps are bag time from now on)
+            # the sim-time recorder has /clock (published while paused) before any data is released: its
+            # stamps are bag time from then on (a message before the first /clock would be stamped 0)
             wait_for(lambda: on_disk(tmp_path / "simtime" / "simtime_0.mcap", "/clock") > 0, 20, interval=0.05,
                      what="/clock at the sim-time recorder")
+            for _ in range(3):  # while paused: one message per call
+                assert client.trigger("/drillstring/player/play_next", resend_after_s=None).success
 
             wait_for(lambda: on_disk() == 3 and on_disk(tmp_path / "simtime" / "simtime_0.mcap") == 3, 10,
                      interval=0.05, what="the 3 released messages recorded by both recorders")
