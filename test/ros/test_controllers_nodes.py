@@ -80,6 +80,8 @@ def test_closed_loop_and_run_time_parameters(tmp_path):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
+    from drillstring_sim.ros.service_call import resend_until_answered
+
     states = []
     probe = Probe(lambda t, w_b: states.append((t, w_b)), 100)
     node, spin_until, env = probe.node, probe.spin_until, probe.env
@@ -93,20 +95,24 @@ def test_closed_loop_and_run_time_parameters(tmp_path):
             assert abs(tail_mean(states, 10.0) - 8.0) < 0.2, procs.log("ctrl")
             client = AsyncParameterClient(node, "/drillstring/ztorque")
             assert client.wait_for_services(timeout_sec=20.0)
-            fut = client.set_parameters([Parameter("K_p", value=-3.0)])
-            spin_until(fut.done, 20, "rejected set_parameters")
-            res = fut.result().results[0]
+
+            def ask(send, what):  # every request here is idempotent: sent again while its answer is lost
+                result = resend_until_answered(send, 20.0, pump=lambda s: probe.ex.spin_once(timeout_sec=s))
+                assert result.answered, f"{what}: {result.reason}"
+                return result.response
+
+            res = ask(lambda: client.set_parameters([Parameter("K_p", value=-3.0)]), "rejected set_parameters")
+            res = res.results[0]
             assert not res.successful and "K_p" in res.reason and "-3.0" in res.reason
-            fut = client.describe_parameters(["K_p", "band_low_hz", "state_queue_depth", "anti_windup"])
-            spin_until(fut.done, 20, "describe_parameters")
-            k_p, band, depth, windup = fut.result().descriptors
+            k_p, band, depth, windup = ask(lambda: client.describe_parameters(
+                ["K_p", "band_low_hz", "state_queue_depth", "anti_windup"]), "describe_parameters").descriptors
             assert "[N·m·s/rad]" in k_p.description and not k_p.read_only
             assert k_p.floating_point_range[0].from_value == 0.0 and band.additional_constraints == "must be > 0"
             assert depth.read_only and depth.integer_range[0].to_value == 100_000
             assert "back_calculation" in windup.description
-            fut = client.set_parameters([Parameter("setpoint_rad_s", value=10.0)])
-            spin_until(fut.done, 20, "accepted set_parameters")
-            assert fut.result().results[0].successful
+            res = ask(lambda: client.set_parameters([Parameter("setpoint_rad_s", value=10.0)]),
+                      "accepted set_parameters")
+            assert res.results[0].successful
             t_change = states[-1][0]
             spin_until(lambda: states[-1][0] > t_change + 40.0, 60, "40 s more")
             assert abs(tail_mean(states, 10.0) - 10.0) < 0.2, procs.log("ctrl")
