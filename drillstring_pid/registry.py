@@ -68,10 +68,6 @@ def entry(name: str) -> Controller:
     return REGISTRY[name]
 
 
-def by_section(section: str) -> Controller:
-    return next(c for c in REGISTRY.values() if c.section == section)
-
-
 def gains_for(name: str, values=None, *, base=None):
     """Validated gains of controller ``name`` from a mapping (e.g. a case section)."""
     values = {k: v for k, v in dict(values or {}).items() if k != "use_sim_time"}

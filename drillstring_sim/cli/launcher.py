@@ -352,16 +352,15 @@ def _check_writer(name: str, module: str, flag: str) -> str:
 
 def check_outputs(args) -> None:
     """--record and --rerun name new paths in existing directories (no run overwrites another)."""
-    if args.record and os.path.exists(args.record):
-        raise ConfigError(f"--record {args.record!r}: already exists (choose a new directory)")
-    if args.record and not os.path.isdir(os.path.dirname(os.path.abspath(args.record))):
-        raise ConfigError(f"--record {args.record!r}: directory {os.path.dirname(args.record) or '.'!r} does not exist")
-    if args.rerun and not args.rerun.endswith(".rrd"):
-        raise ParameterError(f"--rerun {args.rerun!r}: expected a FILE.rrd path")
-    if args.rerun and os.path.exists(args.rerun):
-        raise ConfigError(f"--rerun {args.rerun!r}: already exists (choose a new file)")
-    if args.rerun and not os.path.isdir(os.path.dirname(os.path.abspath(args.rerun))):
-        raise ConfigError(f"--rerun {args.rerun!r}: directory {os.path.dirname(args.rerun) or '.'!r} does not exist")
+    for option, path, kind in (("--record", args.record, "directory"), ("--rerun", args.rerun, "file")):
+        if not path:
+            continue
+        if option == "--rerun" and not path.endswith(".rrd"):
+            raise ParameterError(f"--rerun {path!r}: expected a FILE.rrd path")
+        if os.path.exists(path):
+            raise ConfigError(f"{option} {path!r}: already exists (choose a new {kind})")
+        if not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+            raise ConfigError(f"{option} {path!r}: directory {os.path.dirname(path) or '.'!r} does not exist")
 
 
 def controller_process(case, controller: str, duration: float, params: dict, params_file: Path) -> tuple:
@@ -372,7 +371,7 @@ def controller_process(case, controller: str, duration: float, params: dict, par
     if exe is None:
         raise RunError(f"{entry.executable} executable not found (run `make setup`)")
     if controller == "pid":
-        return "pid", _node_argv(exe, case.path, params), False
+        return entry.section, _node_argv(exe, case.path, params), False
     from drillstring_sim.studies.compare import write_params
 
     write_params(case, params_file, duration, [controller])
@@ -460,8 +459,7 @@ def compose(procs: list, case, controller: str, duration: float, params_file: Pa
 
     from drillstring_sim.studies.compare import write_params
 
-    section = REGISTRY[controller].section
-    nodes = {"plant": "plant", section: section}
+    nodes = ("plant", REGISTRY[controller].section)  # their child names are their node names
     write_params(case, params_file, duration, [controller])
     doc = yaml.safe_load(params_file.read_text())
     doc[f"{ifc.NAMESPACE}/plant"] = {"ros__parameters": case.section("plant")}  # as the plant process gets it
@@ -470,9 +468,9 @@ def compose(procs: list, case, controller: str, duration: float, params_file: Pa
         if name not in nodes:
             kept.append((name, argv, optional))
             continue
-        values = doc.setdefault(f"{ifc.NAMESPACE}/{nodes[name]}", {"ros__parameters": {}})["ros__parameters"]
-        for i, arg in enumerate(argv):
-            if argv[i - 1] == "-p":
+        values = doc.setdefault(f"{ifc.NAMESPACE}/{name}", {"ros__parameters": {}})["ros__parameters"]
+        for flag, arg in zip(argv, argv[1:]):
+            if flag == "-p":
                 key, _, value = arg.partition(":=")
                 values[key] = yaml.safe_load(value)
     params_file.write_text(yaml.safe_dump(doc, sort_keys=False))

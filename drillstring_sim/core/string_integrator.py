@@ -497,21 +497,10 @@ class _ExponentialEngine(_Engine):
             e, bu = self._coefficients(True, h)
             q = e * q + u * bu
             return (q, theta_b), self.g((q, theta_b), True, direction, u)
-        # the slip step of :meth:`step` written out, and its bit speed from the step's scalars
+        # the slip step of :meth:`step`, and its bit speed from the step's scalars
         e, rows, M, (ub, uw, ub2, uw2), (iu, i0, iS, ic), (m0, m1, m2, m3) = self._coefficients(False, h)
         w0, sEh, sE, sI = (rows @ q).real.tolist()
-        s_c, s_d, rate = self._slip[direction]
-        exp = math.exp
-        z = rate * w0
-        F0 = s_c + s_d * exp(z if z < 0.0 else 0.0)
-        base = sEh + u * ub
-        z = rate * (base + F0 * uw)
-        Fa = s_c + s_d * exp(z if z < 0.0 else 0.0)
-        z = rate * (base + Fa * uw)
-        Fb = s_c + s_d * exp(z if z < 0.0 else 0.0)
-        z = rate * (sE + u * (ub2 + ub) + F0 * (uw2 - uw) + 2.0 * Fb * uw)
-        Fc = s_c + s_d * exp(z if z < 0.0 else 0.0)
-        S = Fa + Fb
+        F0, S, Fc = self._frictions(direction, u, w0, sEh, sE, ub, uw, ub2, uw2)
         F = np.array((u, F0, S, Fc), dtype=complex)  # complex: M @ F without a cast
         return ((e * q + M @ F, theta_b + sI + u * iu + F0 * i0 + S * iS + Fc * ic),
                 direction * (sE + u * m0 + F0 * m1 + S * m2 + Fc * m3))
@@ -804,8 +793,6 @@ class StringStepper:
 
 
 # -- offline runs ---------------------------------------------------------------------------
-
-#: A controller maps (t [s], measured outputs) to the command [N·m or rad/s] (as in ``simulation``).
 
 
 @dataclass

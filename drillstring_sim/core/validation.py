@@ -4,7 +4,8 @@
 :class:`~drillstring_sim.core.plant_settings.PlantSettings`,
 :class:`~drillstring_pid.pid.PIDGains` and
 :class:`~drillstring_pid.controllers.SpeedPIGains` validate their fields with
-these, so one bad value reads the same in all of them::
+these (through :mod:`drillstring_sim.core.schema`, whose rules they check), so one bad value reads
+the same in all of them::
 
     parameter K_p=-1.0: must be >= 0
     parameter J_r=0.0: must be > 0 (turntable moment of inertia [kg·m²])
@@ -17,18 +18,9 @@ Plain Python (part of the numerical core, no ROS import).  Every check raises
 from __future__ import annotations
 
 import math
-from dataclasses import fields
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Sequence
 
 from drillstring_sim.core.errors import ParameterError
-
-#: rule → test that the value breaks it (values are numbers, NaN already excluded)
-_BROKEN = {
-    "finite": lambda v: not math.isfinite(v),
-    ">= 0": lambda v: v < 0,
-    "> 0": lambda v: v <= 0,
-}
-
 
 def invalid(name: str, value: Any, problem: str, *others: str) -> ParameterError:
     """The error "parameter NAME=VALUE: PROBLEM" about parameter ``name``.
@@ -45,8 +37,8 @@ def as_number(name: str, value: Any, units: str | None = None, *, finite: bool =
     ``units`` (what the value is, e.g. "Stribeck decay constant [1]") are named
     in that message in parentheses.
     ``finite``: ±inf is rejected too and the message is "expected a finite
-    number".  ``nan``: NaN passes, for a caller that reports it with
-    :func:`require` (``"finite"``) instead.
+    number".  ``nan``: NaN passes, for a caller that reports it itself
+    (the schema's "must be finite").
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         bad = True
@@ -58,35 +50,6 @@ def as_number(name: str, value: Any, units: str | None = None, *, finite: bool =
         expected = "a finite number" if finite else "a number"
         raise invalid(name, value, f"expected {expected}" + (f" ({units})" if units else ""))
     return float(value)
-
-
-def as_numbers(obj: Any, choices: Mapping[str, Sequence[str]] | None = None, *,
-               finite: bool = False) -> None:
-    """Check every field of the frozen dataclass ``obj`` in place, in field order.
-
-    A field named in ``choices`` must be one of its options (:func:`choice`);
-    any other is replaced by :func:`as_number` of it (``finite`` as there).
-    """
-    choices = choices or {}
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        if f.name in choices:
-            choice(f.name, value, choices[f.name])
-        else:
-            object.__setattr__(obj, f.name, as_number(f.name, value, finite=finite))
-
-
-def require(obj: Any, names: Iterable[str], rule: str, units: Mapping[str, str] | None = None) -> None:
-    """Each attribute ``names`` of ``obj`` must be ``"finite"``, ``">= 0"`` or ``"> 0"``.
-
-    The message is "must be <rule>", followed by what the field is in
-    parentheses when ``units`` (name → unit, or description and unit) is given.
-    """
-    broken = _BROKEN[rule]
-    for name in names:
-        value = getattr(obj, name)
-        if broken(value):
-            raise invalid(name, value, f"must be {rule}" + (f" ({units[name]})" if units else ""))
 
 
 def require_below(obj: Any, low: str, high: str) -> None:

@@ -36,15 +36,18 @@ def descriptor(spec: Spec) -> ParameterDescriptor:
     return d
 
 
+def _check(name: str, value, spec: Spec, labels: bool) -> None:
+    """The schema's check of a value given over ROS ("inf" texts read as numbers for numeric parameters)."""
+    check_value(name, parse_infinity(value) if spec.kind is None and not spec.choices else value, spec,
+                labels=labels)
+
+
 def declare(node, specs: dict[str, Spec], values: dict, *, labels: bool = False) -> None:
     """Declare ``specs`` on ``node`` with defaults ``values``; start overrides are checked first."""
     overrides = getattr(node, "_parameter_overrides", {})
     for name, spec in specs.items():
         if name in overrides:
-            value = overrides[name].value
-            if spec.kind is None and not spec.choices:
-                value = parse_infinity(value)
-            check_value(name, value, spec, labels=labels)
+            _check(name, overrides[name].value, spec, labels)
         node.declare_parameter(name, values[name], descriptor(spec))
 
 
@@ -64,7 +67,7 @@ def log_rejections(node, specs: dict[str, Spec], *, labels: bool = False) -> Non
                                           f"(read-only)")
                 continue
             try:
-                check_value(p.name, parse_infinity(p.value) if spec.kind is None else p.value, spec, labels=labels)
+                _check(p.name, p.value, spec, labels)
             except ParameterError as exc:
                 node.get_logger().warning(f"rejected parameter change: {exc}")
         return parameters

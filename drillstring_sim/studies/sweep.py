@@ -183,14 +183,11 @@ def _check_model_axes(axes: list[Axis], points: list[Point]) -> None:
     for axis in axes:
         if axis.section != PLANT:
             continue
-        if axis.key in STRING_ONLY and not any(c.string is not None for c in valid):
-            # the case's own error (the first point that got as far as the string parameters)
-            reason = next((p.error for p in points if p.error and "parameter of the string model" in p.error), None)
-            if reason is not None:
-                raise ParameterError(reason)
-        if axis.key in LUMPED_ONLY and not valid:
-            # the case's own error: the string model does not use the 2-DOF model's parameters
-            reason = next((p.error for p in points if p.error and "not used by the string model" in p.error), None)
+        # (the axis is ignored by every point's model, the words of the case's own error for it)
+        for ignored, words in ((axis.key in STRING_ONLY and not any(c.string is not None for c in valid),
+                                "parameter of the string model"),
+                               (axis.key in LUMPED_ONLY and not valid, "not used by the string model")):
+            reason = next((p.error for p in points if p.error and words in p.error), None) if ignored else None
             if reason is not None:
                 raise ParameterError(reason)
 

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+from contextlib import contextmanager
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
-from drillstring_sim.io import rerun_log  # noqa: E402
+from drillstring_sim.io import rerun_log
 
 
 class FakeRecording:
@@ -23,12 +20,21 @@ class FakeRecording:
         self.sent[quantity] = (np.concatenate([t0, t]), np.concatenate([v0, values]))
 
 
-def run_assembler(events, flush_every=7, trailing="pair"):
+@contextmanager
+def captured_sends():
+    """rerun_log's series sends go to a FakeRecording (the phase plane's to nowhere) inside the block."""
     rec = FakeRecording()
     original = rerun_log.send_series, rerun_log.PhasePlane.send
     rerun_log.send_series = lambda _rec, q, t, v: rec.send(q, np.asarray(t), np.asarray(v, float))
     rerun_log.PhasePlane.send = lambda self, _rec, t, a, b: None
     try:
+        yield rec
+    finally:
+        rerun_log.send_series, rerun_log.PhasePlane.send = original
+
+
+def run_assembler(events, flush_every=7, trailing="pair"):
+    with captured_sends() as rec:
         a = rerun_log.Assembler()
         for i, ev in enumerate(events):
             if ev[0] == "js":
@@ -40,8 +46,6 @@ def run_assembler(events, flush_every=7, trailing="pair"):
             if i % flush_every == 0:
                 a.flush(None)
         a.flush(None, final=True, trailing=trailing)
-    finally:
-        rerun_log.send_series, rerun_log.PhasePlane.send = original
     return a, rec.sent
 
 
@@ -90,17 +94,11 @@ def test_samples_before_the_first_joint_state_and_unfinished_tails_are_dropped_n
 
 
 def test_joint_state_order_by_name_and_relative_quantities():
-    rec = FakeRecording()
-    original = rerun_log.send_series, rerun_log.PhasePlane.send
-    rerun_log.send_series = lambda _rec, q, t, v: rec.send(q, np.asarray(t), np.asarray(v, float))
-    rerun_log.PhasePlane.send = lambda self, _rec, t, a, b: None
-    try:
+    with captured_sends() as rec:
         a = rerun_log.Assembler()
         assert a.joint_state(5, 1, ["bit", "turntable"], [3.0, 1.0], [4.0, 2.0], [6.0, 5.0])
         assert not a.joint_state(6, 2, ["a", "b"], [0, 0], [0, 0], [0, 0])
         a.flush(None, final=True)
-    finally:
-        rerun_log.send_series, rerun_log.PhasePlane.send = original
     got = {q: rec.sent[q][1][0] for q in rerun_log.JOINT_STATE_QUANTITIES}
     assert got == {"theta_r": 1.0, "omega_r": 2.0, "T_m": 5.0, "theta_b": 3.0, "omega_b": 4.0, "T_fb": 6.0,
                    "theta_br": 2.0, "omega_br": 2.0}

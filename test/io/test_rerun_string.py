@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
-from drillstring_sim import interfaces  # noqa: E402
-from drillstring_sim.io import rerun_log  # noqa: E402
+from drillstring_sim import interfaces
+from drillstring_sim.io import rerun_log
 
 N = 20  # elements: nodes 0 … 20
 DT = 0.01  # 100 Hz, the plant's default quantities rate
