@@ -42,7 +42,7 @@ import numpy as np
 from drillstring_pid.pid import ANTI_WINDUP_MODES
 from drillstring_sim.core.parameters import PlantParameters
 from drillstring_sim.core.schema import check, param, redefault
-from drillstring_sim.core.string_model import StringParameters, discretize, natural_frequencies_hz, polar_moment_m4
+from drillstring_sim.core.string_model import StringParameters, discretize, natural_frequencies_hz, tube_impedance
 from drillstring_sim.core.validation import reject_unknown, require_below
 
 _TABLE1 = PlantParameters()
@@ -110,7 +110,7 @@ def pipe_impedance(s: StringParameters) -> float:
     pipe, and a torsional wave arriving on it is absorbed by a damper of this
     value.
     """
-    return polar_moment_m4(s.pipe_od_m, s.pipe_id_m) * math.sqrt(s.G_pa * s.rho_kg_m3)
+    return tube_impedance(s.pipe_od_m, s.pipe_id_m, s.G_pa, s.rho_kg_m3)
 
 
 @functools.lru_cache(maxsize=64)

@@ -72,6 +72,11 @@ class FrictionLaw(NamedTuple):
     #: zero-velocity band [rad/s]
     D_v: float
 
+    @property
+    def slope_at_rest(self):
+        """The steepest fall of the slip friction, at rest: R_b·W_ob·(μ_sb − μ_cb)·γ/v_f [N·m·s/rad]."""
+        return self.RW_db * self.decay
+
     def slip(self, direction):
         """``(s_c, s_d, r)`` of the slip branch in ``direction`` (±1, float or array).
 

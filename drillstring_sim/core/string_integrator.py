@@ -665,7 +665,7 @@ class StringStepper:
         engine = _ExponentialEngine if method == "exponential" else _RK4Engine
         self._engine = engine(model, self.velocity_drive)
         law = self._engine.law
-        slope = law.RW_db * law.decay  # the steepest fall of the slip friction, at rest [N·m·s/rad]
+        slope = law.slope_at_rest  # [N·m·s/rad]
         #: exponential: the friction is sampled explicitly, so a slip sub-step must resolve the bit's
         #: friction time J_bit/|dT_fb/dω_b| (shorter steps are unstable); rk4: no extra bound
         self.slip_step_limit = (self.model.J[-1] / slope if method == "exponential" and slope > 0.0 else math.inf)

@@ -169,6 +169,11 @@ def polar_moment_m4(od_m: float, id_m: float) -> float:
     return math.pi / 32.0 * (od_m**4 - id_m**4)
 
 
+def tube_impedance(od_m: float, id_m: float, G_pa: float, rho_kg_m3: float) -> float:
+    """Characteristic torsional impedance of a tube, ζ = J_p·√(G·ρ) [N·m·s/rad]."""
+    return polar_moment_m4(od_m, id_m) * math.sqrt(G_pa * rho_kg_m3)
+
+
 def allocate_elements(lengths_m, n_elements: int) -> list[int]:
     """Elements per section: in proportion to length, at least one each (largest remainder).
 

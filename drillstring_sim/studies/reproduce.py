@@ -32,6 +32,8 @@ import numpy as np
 
 from drillstring_pid.controllers import first_mode_rad_s, pipe_impedance
 from drillstring_sim.core import metrics
+from drillstring_sim.core.friction import friction_law
+from drillstring_sim.core.string_model import tube_impedance
 from drillstring_sim.studies.cases import load_case, parse_set
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
 from drillstring_sim.core.errors import ParameterError
@@ -546,8 +548,8 @@ def render_string_section(rows: list[dict], verdicts: list[dict], figs: list[Pat
     case = load_case(STRING_CASES[0])
     s, p = case.string, case.plant
     zeta = pipe_impedance(s)
-    bha_zeta = math.pi / 32.0 * (s.bha_od_m ** 4 - s.bha_id_m ** 4) * math.sqrt(s.G_pa * s.rho_kg_m3)
-    slope = (p.T_sb - p.T_cb) * p.gamma / p.v_f
+    bha_zeta = tube_impedance(s.bha_od_m, s.bha_id_m, s.G_pa, s.rho_kg_m3)
+    slope = friction_law(p).slope_at_rest
     lines = [
         "## Controllers on the N-element string",
         "",
@@ -596,8 +598,8 @@ def render_string_section(rows: list[dict], verdicts: list[dict], figs: list[Pat
         "",
         "The string's stick-slip is sensitive to rounding (the chattering bit): the numbers are those of one "
         "BLAS thread, as `drillstring simulate` runs; another thread count or numpy build changes the "
-        "trajectory after a few cycles, and with it stick time and SSI by up to about 10 % (e.g. the stiff PI on "
-        "ndof-short: SSI 2.41 with one thread, 2.60 with two).",
+        "trajectory after a few cycles, and with it stick time and SSI by 10 % or so (e.g. the stiff PI on "
+        "ndof-short: SSI 2.07 with one thread, 2.32 with two).",
         "",
     ]
     lines += [f"- [{f.name}]({f.name})" for f in figs]
