@@ -43,6 +43,7 @@ No ROS import here: this module is plain numpy + rerun-sdk.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -252,6 +253,25 @@ def log_simulation(result, path, *, batch_rows: int = 10_000, recording_id: str 
 
 # --- reading back (tests, users' scripts) -----------------------------------------------------
 
+def _chunks(path) -> list:
+    """Every chunk of a recording; of a file whose writer was killed (no footer), the readable prefix."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="RRD file has no footer")  # killed writer: read the prefix
+        return list(RrdReader(str(path)).stream())
+
+
+def _by_time(pieces: list[tuple[np.ndarray, list]]) -> tuple[np.ndarray, list]:
+    """The (times, values) pieces of one entity as one (times, values), sorted by time (stable)."""
+    t = np.concatenate([p[0] for p in pieces])
+    vals = [v for p in pieces for v in p[1]]
+    order = np.argsort(t, kind="stable")
+    return t[order], [vals[i] for i in order]
+
+
 def read_rrd(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Temporal data of a recording: entity path (no leading '/') → (sim_time [ns], values).
 
@@ -259,15 +279,8 @@ def read_rrd(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     segments.  Rows are sorted by time (stable).  Works on a file whose
     writer was killed (no footer): the readable prefix is returned.
     """
-    import warnings
-
-    from rerun.chunk import RrdReader
-
     parts: dict[str, list[tuple[np.ndarray, list]]] = {}
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="RRD file has no footer")  # killed writer: read the prefix
-        chunks = list(RrdReader(str(path)).stream())
-    for chunk in chunks:
+    for chunk in _chunks(path):
         if chunk.is_static or TIMELINE not in chunk.timeline_names:
             continue
         batch = chunk.to_record_batch()
@@ -282,11 +295,8 @@ def read_rrd(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         parts.setdefault(chunk.entity_path.lstrip("/"), []).append((t, vals))
     out = {}
     for path_, pieces in parts.items():
-        t = np.concatenate([p[0] for p in pieces])
-        vals = [v for p in pieces for v in p[1]]
-        order = np.argsort(t, kind="stable")
-        values = np.asarray(vals, dtype=float)
-        out[path_] = (t[order], values[order])
+        t, vals = _by_time(pieces)
+        out[path_] = (t, np.asarray(vals, dtype=float))
     return out
 
 
@@ -573,8 +583,6 @@ class StringLog:
         return len(new)
 
     def _add(self, stamp: int, omega: np.ndarray) -> None:
-        import bisect
-
         finite = omega[np.isfinite(omega)]
         if len(finite):
             self._range = [min(self._range[0], float(finite.min())), max(self._range[1], float(finite.max()))]
@@ -593,8 +601,6 @@ class StringLog:
 
     def frame_data(self, t_ns: int) -> np.ndarray:
         """The heat-map frame ending at ``t_ns``: (nodes, columns) speeds [rad/s], NaN before the first state."""
-        import bisect
-
         col_t = t_ns - self.window_ns + (np.arange(1, self.columns + 1) * self.window_ns) // self.columns
         lo = bisect.bisect_right(self._hist_t, int(col_t[0])) - 1  # the newest state before the window, if any
         hi = bisect.bisect_right(self._hist_t, int(col_t[-1]))
@@ -632,16 +638,9 @@ def read_string(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     ``string/velocity_heatmap`` → (sim_time [ns], list of n (nodes, columns) speeds [rad/s]: the
     first frames of a run have fewer columns), and, when logged,
     ``string/twist:abscissa`` → (empty, depth axis).  Rows sorted by time."""
-    import warnings
-
-    from rerun.chunk import RrdReader
-
     parts: dict[str, list[tuple[np.ndarray, list]]] = {}
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="RRD file has no footer")
-        chunks = list(RrdReader(str(path)).stream())
-    for chunk in chunks:
+    for chunk in _chunks(path):
         path_ = chunk.entity_path.lstrip("/")
         if path_ not in (STRING_TWIST, STRING_HEATMAP):
             continue
@@ -662,9 +661,6 @@ def read_string(path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             vals.append(np.asarray(tensor["buffer"], dtype=float).reshape(tensor["shape"]))
         parts.setdefault(path_, []).append((t, vals))
     for path_, pieces in parts.items():
-        t = np.concatenate([p[0] for p in pieces])
-        vals = [v for p in pieces for v in p[1]]
-        order = np.argsort(t, kind="stable")
-        out[path_] = (t[order], np.asarray(vals, dtype=float)[order] if path_ == STRING_TWIST
-                      else [vals[i] for i in order])
+        t, vals = _by_time(pieces)
+        out[path_] = (t, np.asarray(vals, dtype=float) if path_ == STRING_TWIST else vals)
     return out
