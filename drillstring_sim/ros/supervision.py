@@ -119,8 +119,10 @@ def main(argv: list[str] | None = None) -> None:
         os._exit(2)
     set_parent_death_signal(int(argv[0]))
     cmd = argv[2:]
-    # as subprocess does before its exec: the command gets the default actions Python changed
-    for name in ("SIGPIPE", "SIGXFSZ"):
+    # as subprocess does before its exec: the command gets the default actions Python changed; and SIGINT,
+    # the first of STOP_SIGNALS, as a Ctrl-C: a parent started as a background job of a shell without job
+    # control ignores SIGINT, and its children would inherit that and outlive their stop's first step
+    for name in ("SIGPIPE", "SIGXFSZ", "SIGINT"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), signal.SIG_DFL)
     try:

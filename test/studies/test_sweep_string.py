@@ -142,12 +142,13 @@ def test_interrupted_string_sweep_keeps_finished_runs(tmp_path):
         except FileNotFoundError:
             return []
 
+    from drillstring_sim.ros.supervision import popen  # SIGINT at its default action, whoever started pytest
+
     # 8 runs of 1-2 s each on 2 workers: the sweep is far from done when the first run is
-    proc = subprocess.Popen([sys.executable, "-m", "drillstring_sim.cli", "sweep", "ndof-short",
-                             "--grid", "pipe_length_m=500:1500:8", "--set", "n_elements=8", "--duration", "200",
-                             "--workers", "2", "--no-progress", "--out", str(out)],
-                            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+    proc = popen([sys.executable, "-m", "drillstring_sim.cli", "sweep", "ndof-short",
+                  "--grid", "pipe_length_m=500:1500:8", "--set", "n_elements=8", "--duration", "200",
+                  "--workers", "2", "--no-progress", "--out", str(out)],
+                 cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
         while not any(r["status"] == "ok" for r in rows()):
