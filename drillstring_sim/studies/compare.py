@@ -48,8 +48,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from drillstring_pid.registry import REGISTRY, case_gains, make
+from drillstring_pid.registry import REGISTRY, case_gains
 from drillstring_sim.studies.cases import NAMESPACE, case_names, load_case, parse_set
+from drillstring_sim.studies.offline import simulate_case
 from drillstring_sim.cli.args import ArgumentParser, number, output_dir
 from drillstring_sim.core.clock import stamp_seconds
 from drillstring_sim.core.errors import ConfigError, ParameterError
@@ -123,18 +124,7 @@ def trace_metrics(tr: Trace, setpoint: float | None, drive_mode: str = "torque")
 
 def offline_trace(case, name: str, duration: float) -> Trace:
     """Controller ``name`` on the case's model (the 2-DOF core or the N-element string), no ROS."""
-    from drillstring_sim.core.simulation import simulate
-    from drillstring_sim.core.string_integrator import simulate_string
-    from drillstring_sim.core.string_model import discretize
-
-    s = case.settings
-    run = dict(drive_mode=s.drive_mode, controller=make(name, case_gains(case, name)), dt=s.period_s,
-               max_step=s.max_step_s)
-    if case.string is not None:
-        # the plant node's string: the case's geometry with the bit friction of its plant parameters
-        r = simulate_string(discretize(case.string.replace(**case.plant.as_dict())), duration, **run)
-    else:
-        r = simulate(case.plant, duration, **run)
+    r = simulate_case(case, duration, controller=name)
     return Trace(r.t, r.theta_r, r.omega_r, r.theta_b, r.omega_b, r.T_m)
 
 

@@ -10,23 +10,27 @@ from drillstring_sim.core.string_integrator import simulate_string
 from drillstring_sim.core.string_model import discretize
 
 
-def make_controller(case: Case):
-    """The case's controller as a ``(t, y) -> u`` callable, or ``None`` for open loop."""
-    if case.controller == "none":
+def make_controller(case: Case, name: str | None = None):
+    """Controller ``name`` (default: the case's) with its gains for the case, as a ``(t, y) -> u``
+    callable, or ``None`` for open loop."""
+    name = case.controller if name is None else name
+    if name == "none":
         return None
-    return registry.make(case.controller, registry.case_gains(case, case.controller))
+    return registry.make(name, registry.case_gains(case, name))
 
 
-def simulate_case(case: Case, duration_s: float | None = None, *, state_every: int = 0):
+def simulate_case(case: Case, duration_s: float | None = None, *, state_every: int = 0,
+                  controller: str | None = None):
     """Simulate ``case`` at its control rate ``rate_hz`` for its (or the given) duration.
 
+    ``controller``: a registry name to run instead of the case's own (its gains for this case).
     The 2-DOF model gives a :class:`SimulationResult`, the string (``model: string``) a
     :class:`~drillstring_sim.core.string_integrator.StringResult` with the same columns (and every
     node's angle and speed every ``state_every``-th sample; 0: none).
     """
     s = case.settings
     duration = case.duration_s if duration_s is None else duration_s
-    run = dict(drive_mode=s.drive_mode, command=s.open_loop_command, controller=make_controller(case),
+    run = dict(drive_mode=s.drive_mode, command=s.open_loop_command, controller=make_controller(case, controller),
                dt=s.period_s, max_step=s.max_step_s)
     if case.string is not None:
         return simulate_string(discretize(case.string), duration, state_every=state_every, **run)
